@@ -1,0 +1,37 @@
+# One-stop entry points. `make train` and `make test` create .venv and install on first use.
+# TORCH_SPEC selects the torch build: the default is the CPU wheel (no multi-GB CUDA download);
+# a GPU user runs e.g. `make install TORCH_SPEC="torch==2.13.0 --index-url https://download.pytorch.org/whl/cu128"`.
+PYTHON ?= python3
+VENV ?= .venv
+TORCH_SPEC ?= torch==2.13.0
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: install train test test-slow bench reference clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet $(TORCH_SPEC)
+	$(PY) -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+train: install
+	$(PY) train.py $(ARGS)
+
+test: install
+	$(PY) -m pytest -m "not slow" -q $(ARGS)
+
+test-slow: install
+	$(PY) -m pytest -m "slow" -q $(ARGS)
+
+bench: install
+	$(PY) -m benchmarks.run $(ARGS)
+
+reference: install
+	$(PY) reference.py $(ARGS)
+
+clean:
+	rm -rf outputs multirun/*/ lightning_logs .pytest_cache

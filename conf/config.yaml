@@ -1,0 +1,27 @@
+# Primary config of train.py. Groups are composed in this order; a case file (@package _global_) may set the
+# paper's per-scene defaults for model/data/trainer, and an experiment preset overrides a few keys on top.
+defaults:
+  - _self_
+  - model: mlp
+  - physics: default
+  - data: uniform
+  - loss: default
+  - optim: adam
+  - trainer: default
+  - logger: tensorboard
+  - case: sh1d_coupled
+  - experiment: null
+  - hydra: default
+
+seed: 0
+# Resume: a path to a Lightning checkpoint, or "last" for <run dir>/checkpoints/last.ckpt
+ckpt_path: null
+# Initialise the network's weights from another run's checkpoint (transfer learning)
+init_from: null
+# Evaluation grid (1D: nx x nt over the whole domain and window)
+evaluation:
+  nx: 401
+  nt: 81
+  profile_times: [0.0, 0.5, 1.0, 2.0, 3.0, 4.0]
+  figures: true
+

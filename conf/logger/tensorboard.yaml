@@ -1,0 +1,2 @@
+# TensorBoard logs in <run dir>/tb (open with: tensorboard --logdir outputs)
+kind: tensorboard

@@ -1,0 +1,13 @@
+# Training budget and Lightning Trainer settings. "epochs" = full-batch optimiser steps, as in the paper.
+epochs: 20000
+# wall-clock limit, Lightning's DD:HH:MM:SS (null: none); a run stopped by it still evaluates and writes outputs
+max_time: null
+accelerator: auto
+devices: 1
+precision: 32
+# steps between validation against the exact/reference solution (logged as val/*)
+val_every: 1000
+# steps between checkpoints (last.ckpt is always written at the end)
+ckpt_every: 1000
+log_every: 50
+progress_bar: true

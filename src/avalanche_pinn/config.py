@@ -1,0 +1,202 @@
+"""Validation of a composed run config: every numeric key checked before any work starts.
+
+Each group is mirrored by a dataclass whose __post_init__ checks types, ranges and relations. A bad value raises
+ConfigError with one line naming the key; train.py prints it and exits non-zero.
+"""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from .models.derivatives import STRATEGIES
+
+
+class ConfigError(ValueError):
+    """A config value that cannot be run."""
+
+
+def _require(condition: bool, message: str) -> None:
+    if not condition:
+        raise ConfigError(message)
+
+
+def _number(section: str, name: str, value: Any, kind=float) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if kind is int:
+        ok = ok and float(value).is_integer()
+    _require(ok, f"{section}.{name}={value!r} must be {'an integer' if kind is int else 'a number'}")
+
+
+@dataclass
+class ModelConfig:
+    width: int
+    depth: int
+    activation: str = "tanh"
+    h_transform: str = "none"
+
+    def __post_init__(self):
+        for k in ("width", "depth"):
+            _number("model", k, getattr(self, k), int)
+            _require(getattr(self, k) >= 1, f"model.{k}={getattr(self, k)} must be a positive integer")
+        _require(self.activation == "tanh", f"model.activation={self.activation!r}: only 'tanh' is implemented")
+        _require(self.h_transform in ("none", "softplus"), f"model.h_transform={self.h_transform!r}: expected none|softplus")
+
+
+@dataclass
+class DataConfig:
+    n_collocation: int
+    n_ic: int
+    n_bc: int
+    resample_every: int = 0
+    time_distribution: str = "uniform"
+    beta_a: float = 1.0
+    beta_b: float = 3.0
+
+    def __post_init__(self):
+        for k in ("n_collocation", "n_ic", "n_bc", "resample_every"):
+            _number("data", k, getattr(self, k), int)
+            _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
+        _require(self.n_collocation >= 1, f"data.n_collocation={self.n_collocation} must be >= 1")
+        _require(self.time_distribution in ("uniform", "beta"), f"data.time_distribution={self.time_distribution!r}: expected uniform|beta")
+        for k in ("beta_a", "beta_b"):
+            _number("data", k, getattr(self, k))
+            _require(getattr(self, k) > 0, f"data.{k}={getattr(self, k)} must be > 0")
+
+
+@dataclass
+class LossConfig:
+    w_pde: float
+    w_ic: float
+    w_bc: float
+    w_data: float
+
+    def __post_init__(self):
+        for f in dataclasses.fields(self):
+            _number("loss", f.name, getattr(self, f.name))
+            _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
+
+
+@dataclass
+class OptimConfig:
+    lr: float
+    scheduler: str = "none"
+    plateau_factor: float = 0.5
+    plateau_patience: int = 5000
+    lbfgs_steps: int = 0
+    lbfgs_lr: float = 1.0
+    lbfgs_history: int = 50
+    grad_clip: float = 0.0
+
+    def __post_init__(self):
+        _number("optim", "lr", self.lr)
+        _require(self.lr > 0, f"optim.lr={self.lr} must be > 0")
+        _require(self.scheduler in ("none", "plateau"), f"optim.scheduler={self.scheduler!r}: expected none|plateau")
+        _require(0 < self.plateau_factor < 1, f"optim.plateau_factor={self.plateau_factor} must be in (0, 1)")
+        _number("optim", "plateau_patience", self.plateau_patience, int)
+        _number("optim", "lbfgs_steps", self.lbfgs_steps, int)
+        _require(self.lbfgs_steps >= 0, f"optim.lbfgs_steps={self.lbfgs_steps} must be >= 0")
+        _require(self.lbfgs_lr > 0, f"optim.lbfgs_lr={self.lbfgs_lr} must be > 0")
+        _number("optim", "lbfgs_history", self.lbfgs_history, int)
+        _require(self.lbfgs_history >= 1, f"optim.lbfgs_history={self.lbfgs_history} must be >= 1")
+        _require(self.grad_clip >= 0, f"optim.grad_clip={self.grad_clip} must be >= 0")
+
+
+@dataclass
+class TrainerConfig:
+    epochs: int
+    max_time: str | None = None
+    accelerator: str = "auto"
+    devices: Any = 1
+    precision: Any = 32
+    val_every: int = 1000
+    ckpt_every: int = 1000
+    log_every: int = 50
+    progress_bar: bool = True
+
+    def __post_init__(self):
+        for k in ("epochs", "val_every", "ckpt_every", "log_every"):
+            _number("trainer", k, getattr(self, k), int)
+            _require(getattr(self, k) >= 1, f"trainer.{k}={getattr(self, k)} must be >= 1")
+        if self.max_time is not None:
+            parts = str(self.max_time).split(":")
+            _require(len(parts) == 4 and all(p.isdigit() for p in parts),
+                     f"trainer.max_time={self.max_time!r} must be DD:HH:MM:SS")
+
+
+@dataclass
+class PhysicsConfig:
+    derivatives: str
+    sign_smoothing: float
+
+    def __post_init__(self):
+        _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")
+        _number("physics", "sign_smoothing", self.sign_smoothing)
+        _require(self.sign_smoothing > 0, f"physics.sign_smoothing={self.sign_smoothing} must be > 0")
+
+
+@dataclass
+class Case1DConfig:
+    name: str
+    kind: str
+    coupling: str
+    zeta_deg: float
+    delta_deg: float
+    eps: float
+    x_min: float
+    x_max: float
+    t_max: float
+    nondimensional: bool = True
+    friction_direction: str = "downslope"
+    g_model: str = "exact"
+
+    def __post_init__(self):
+        from .scenes.sh1d import COUPLINGS
+
+        _require(self.coupling in COUPLINGS, f"case.coupling={self.coupling!r}: expected one of {', '.join(COUPLINGS)}")
+        for k in ("zeta_deg", "delta_deg"):
+            _number("case", k, getattr(self, k))
+            _require(0 < getattr(self, k) < 90, f"case.{k}={getattr(self, k)} must be in (0, 90) degrees")
+        for k in ("eps", "x_min", "x_max", "t_max"):
+            _number("case", k, getattr(self, k))
+        _require(self.eps > 0, f"case.eps={self.eps} must be > 0")
+        _require(self.x_min < self.x_max, f"case.x_min={self.x_min} must be < case.x_max={self.x_max}")
+        _require(self.t_max > 0, f"case.t_max={self.t_max} must be > 0")
+        _require(self.x_min <= -1 and self.x_max >= 1, "the initial pile [-1, 1] must lie inside [case.x_min, case.x_max]")
+        _require(self.friction_direction in ("downslope", "local"),
+                 f"case.friction_direction={self.friction_direction!r}: expected downslope|local")
+        _require(self.g_model in ("exact", "paper_fit"), f"case.g_model={self.g_model!r}: expected exact|paper_fit")
+
+
+CASE_SCHEMAS = {"sh1d": Case1DConfig}
+
+
+def _build(schema, section: str, node: dict):
+    names = {f.name for f in dataclasses.fields(schema)}
+    unknown = sorted(set(node) - names)
+    _require(not unknown, f"unknown key(s) in {section}: {', '.join(unknown)} (known: {', '.join(sorted(names))})")
+    missing = [f.name for f in dataclasses.fields(schema)
+               if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING and f.name not in node]
+    _require(not missing, f"missing key(s) in {section}: {', '.join(missing)}")
+    return schema(**node)
+
+
+def validate(cfg) -> None:
+    """Raise ConfigError for the first invalid value of a composed config (an OmegaConf DictConfig or dict)."""
+    from omegaconf import OmegaConf
+
+    c = OmegaConf.to_container(cfg, resolve=True) if not isinstance(cfg, dict) else cfg
+    _build(ModelConfig, "model", c["model"])
+    _build(DataConfig, "data", c["data"])
+    _build(LossConfig, "loss", c["loss"])
+    _build(OptimConfig, "optim", c["optim"])
+    _build(TrainerConfig, "trainer", c["trainer"])
+    _build(PhysicsConfig, "physics", c["physics"])
+    kind = c["case"].get("kind")
+    _require(kind in CASE_SCHEMAS, f"case.kind={kind!r} has no PINN training path yet (known: {', '.join(CASE_SCHEMAS)})")
+    _build(CASE_SCHEMAS[kind], "case", c["case"])
+    _number("", "seed", c.get("seed"), int)
+    ev = c.get("evaluation", {})
+    for k in ("nx", "nt"):
+        _number("evaluation", k, ev.get(k), int)
+        _require(ev.get(k) >= 2, f"evaluation.{k}={ev.get(k)} must be >= 2")

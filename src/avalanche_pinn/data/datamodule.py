@@ -1,0 +1,158 @@
+"""Point sets for PINN training: collocation, initial-condition, boundary and observation points.
+
+The points live on the training device as plain tensors and are resampled there with the DataModule's own seeded
+generator (no per-step DataLoader/collate). Lightning still needs a loader to drive its loop: it yields step
+indices only. The generator state and the current points are part of the checkpoint, so a resumed run draws the
+same sequence as an uninterrupted one.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import lightning as L
+import torch
+from torch.utils.data import DataLoader
+
+
+@dataclass
+class PointSets:
+    collocation: torch.Tensor  # (N, d+1): space coordinates then time
+    ic: torch.Tensor | None  # (N_ic, d+1) at t = 0
+    ic_h: torch.Tensor | None  # target depth at the IC points
+    bc: torch.Tensor | None  # (N_bc, d+1) on the spatial boundary
+    data: torch.Tensor | None = None  # (N_obs, d+1)
+    data_h: torch.Tensor | None = None
+
+
+class _Steps(torch.utils.data.Dataset):
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i: int) -> int:
+        return i
+
+
+class PointsDataModule(L.LightningDataModule):
+    """Samples a 1D scene's points: x uniform in [x_min, x_max], t uniform (or Beta) in [0, t_max]."""
+
+    def __init__(self, scene, n_collocation: int, n_ic: int, n_bc: int, seed: int, resample_every: int = 0,
+                 time_distribution: str = "uniform", beta_a: float = 1.0, beta_b: float = 3.0,
+                 steps_per_epoch: int = 1000, n_ic_needed: bool = True, n_bc_needed: bool = True) -> None:
+        super().__init__()
+        self.scene = scene
+        self.n_collocation = n_collocation
+        self.n_ic = n_ic if n_ic_needed else 0
+        self.n_bc = n_bc if n_bc_needed else 0
+        self.seed = seed
+        self.resample_every = resample_every
+        self.time_distribution = time_distribution
+        self.beta = (beta_a, beta_b)
+        self.steps_per_epoch = steps_per_epoch
+        self.device = torch.device("cpu")
+        self.generator: torch.Generator | None = None
+        self.points: PointSets | None = None
+        self.resample_count = 0
+
+    # -- sampling -------------------------------------------------------------------------------------------
+    def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
+        return lo + (hi - lo) * torch.rand(n, generator=self.generator, device=self.device)
+
+    def _times(self, n: int) -> torch.Tensor:
+        if self.time_distribution == "uniform":
+            return self._uniform(n, 0.0, self.scene.t_max)
+        # Beta(a, b) by the ratio of Gammas, drawn from this module's generator (torch's Beta takes none).
+        a, b = self.beta
+        u = self._gamma(n, a)
+        v = self._gamma(n, b)
+        return self.scene.t_max * u / (u + v)
+
+    def _gamma(self, n: int, shape: float) -> torch.Tensor:
+        # Marsaglia-Tsang needs shape >= 1; Gamma(k) for k < 1 via Gamma(k+1) * U^(1/k).
+        boost = shape < 1.0
+        d = (shape + 1.0 if boost else shape) - 1.0 / 3.0
+        c = 1.0 / (9.0 * d) ** 0.5
+        out = torch.empty(0, device=self.device)
+        while out.numel() < n:
+            z = torch.randn(2 * n, generator=self.generator, device=self.device)
+            w = torch.rand(2 * n, generator=self.generator, device=self.device)
+            v = (1.0 + c * z) ** 3
+            ok = (v > 0) & (torch.log(w.clamp_min(1e-30)) < 0.5 * z * z + d - d * v + d * torch.log(v.clamp_min(1e-30)))
+            out = torch.cat([out, (d * v)[ok]])
+        out = out[:n]
+        if boost:
+            out = out * torch.rand(n, generator=self.generator, device=self.device) ** (1.0 / shape)
+        return out
+
+    def sample_collocation(self) -> torch.Tensor:
+        x = self._uniform(self.n_collocation, self.scene.x_min, self.scene.x_max)
+        return torch.stack([x, self._times(self.n_collocation)], dim=1)
+
+    def _sample_all(self) -> PointSets:
+        collocation = self.sample_collocation()
+        ic = ic_h = bc = None
+        if self.n_ic:
+            x = self._uniform(self.n_ic, self.scene.x_min, self.scene.x_max)
+            ic = torch.stack([x, torch.zeros_like(x)], dim=1)
+            ic_h = self.scene.initial_depth(x)
+        if self.n_bc:
+            side = torch.rand(self.n_bc, generator=self.generator, device=self.device) < 0.5
+            x = torch.where(side, torch.full_like(side, self.scene.x_min, dtype=torch.float32),
+                            torch.full_like(side, self.scene.x_max, dtype=torch.float32))
+            bc = torch.stack([x, self._uniform(self.n_bc, 0.0, self.scene.t_max)], dim=1)
+        return PointSets(collocation, ic, ic_h, bc)
+
+    # -- Lightning hooks ------------------------------------------------------------------------------------
+    def setup(self, stage: str | None = None) -> None:
+        if self.points is None:
+            self.generator = torch.Generator(device=self.device)
+            self.generator.manual_seed(self.seed)
+            self.points = self._sample_all()
+
+    def to_device(self, device: torch.device) -> None:
+        """Move points and generator to the training device (called once at fit start)."""
+        device = torch.device(device)
+        if device == self.device and self.points is not None:
+            return
+        state = self.generator.get_state() if self.generator is not None else None
+        self.device = device
+        self.generator = torch.Generator(device=device)
+        if state is not None and device.type == "cpu":
+            self.generator.set_state(state)
+        else:
+            self.generator.manual_seed(self.seed + 7919 * self.resample_count)
+        if self.points is not None:
+            self.points = PointSets(*(None if p is None else p.to(device) for p in vars(self.points).values()))
+
+    def maybe_resample(self, step: int) -> bool:
+        """Resample collocation points every `resample_every` steps; True if it did."""
+        if self.resample_every and step > 0 and step % self.resample_every == 0:
+            self.points.collocation = self.sample_collocation()
+            self.resample_count += 1
+            return True
+        return False
+
+    def train_dataloader(self) -> DataLoader:
+        return DataLoader(_Steps(self.steps_per_epoch), batch_size=None, shuffle=False)
+
+    def val_dataloader(self) -> DataLoader:
+        return DataLoader(_Steps(1), batch_size=None, shuffle=False)
+
+    def state_dict(self) -> dict:
+        return {
+            "generator": self.generator.get_state() if self.generator is not None else None,
+            "generator_device": str(self.device),
+            "points": {k: (None if v is None else v.cpu()) for k, v in vars(self.points).items()} if self.points else None,
+            "resample_count": self.resample_count,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        self.device = torch.device("cpu")
+        self.generator = torch.Generator(device="cpu")
+        if state.get("generator") is not None and state.get("generator_device", "cpu") == "cpu":
+            self.generator.set_state(state["generator"])
+        self.resample_count = int(state.get("resample_count", 0))
+        if state.get("points") is not None:
+            self.points = PointSets(**state["points"])

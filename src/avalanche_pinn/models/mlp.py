@@ -1,0 +1,80 @@
+"""Fully connected tanh network with input scaling to [-1, 1] and an optional forward-mode tangent pass."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import torch
+from torch import nn
+import torch.nn.functional as F
+
+
+class MLP(nn.Module):
+    """Maps physical coordinates (N, d_in) to named outputs (N, d_out).
+
+    Inputs are scaled linearly from [lo, hi] to [-1, 1] inside the network, so derivatives with respect to the
+    physical coordinates come straight out of autograd. `h_transform='softplus'` is applied to the output named
+    'h' only (the paper's 2D network). Weights are Xavier-uniform, biases zero (paper section 3).
+    """
+
+    def __init__(
+        self,
+        lower: Sequence[float],
+        upper: Sequence[float],
+        outputs: Sequence[str],
+        width: int = 64,
+        depth: int = 5,
+        h_transform: str = "none",
+    ) -> None:
+        super().__init__()
+        if h_transform not in ("none", "softplus"):
+            raise ValueError(f"unknown h_transform {h_transform!r}: expected 'none' or 'softplus'")
+        lower_t = torch.as_tensor(lower, dtype=torch.float32)
+        upper_t = torch.as_tensor(upper, dtype=torch.float32)
+        self.register_buffer("centre", (upper_t + lower_t) / 2)
+        self.register_buffer("inv_half_range", 2.0 / (upper_t - lower_t))
+        self.outputs = list(outputs)
+        self.h_transform = h_transform
+        sizes = [len(lower)] + [width] * depth + [len(outputs)]
+        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+        for layer in self.layers:
+            nn.init.xavier_uniform_(layer.weight)
+            nn.init.zeros_(layer.bias)
+        self._softplus_index = self.outputs.index("h") if (h_transform == "softplus" and "h" in self.outputs) else None
+
+    def forward(self, coords: torch.Tensor) -> torch.Tensor:
+        a = (coords - self.centre) * self.inv_half_range
+        for layer in self.layers[:-1]:
+            a = torch.tanh(layer(a))
+        out = self.layers[-1](a)
+        if self._softplus_index is not None:
+            i = self._softplus_index
+            out = torch.cat([out[:, :i], F.softplus(out[:, i : i + 1]), out[:, i + 1 :]], dim=1)
+        return out
+
+    def forward_with_tangents(self, coords: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Outputs (N, d_out) and their derivatives w.r.t. each input coordinate, (d_in, N, d_out).
+
+        Forward-mode differentiation through the layers: derivatives become part of the forward graph, so a loss
+        of the residuals needs a single backward pass for the parameter gradient.
+        """
+        a = (coords - self.centre) * self.inv_half_range
+        d_in = coords.shape[1]
+        # Tangent of the scaled input w.r.t. physical coordinate j is inv_half_range[j] * e_j.
+        tangents = torch.diag(self.inv_half_range).unsqueeze(1).expand(d_in, coords.shape[0], d_in)
+        for layer in self.layers[:-1]:
+            a = torch.tanh(layer(a))
+            tangents = torch.matmul(tangents, layer.weight.t()) * (1.0 - a * a)
+        last = self.layers[-1]
+        out = last(a)
+        tangents = torch.matmul(tangents, last.weight.t())
+        if self._softplus_index is not None:
+            i = self._softplus_index
+            raw = out[:, i : i + 1]
+            out = torch.cat([out[:, :i], F.softplus(raw), out[:, i + 1 :]], dim=1)
+            tangents = torch.cat(
+                [tangents[..., :i], tangents[..., i : i + 1] * torch.sigmoid(raw), tangents[..., i + 1 :]], dim=-1
+            )
+        return out, tangents
+
+    def n_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters() if p.requires_grad)

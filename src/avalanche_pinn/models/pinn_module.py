@@ -1,0 +1,164 @@
+"""PINNModule: the network, its residuals and the composite loss, trained Adam -> (optional) L-BFGS.
+
+Loss = w_pde L_pde + w_ic L_ic + w_bc L_bc + w_data L_data, built only from the terms the scene has and whose
+weight is non-zero. Optimisation is manual (one Lightning step = one optimiser step), so the Adam -> L-BFGS
+switch happens at a fixed global step, both optimisers' states are in every checkpoint, and a resumed run
+continues in the right stage.
+"""
+from __future__ import annotations
+
+import math
+
+import lightning as L
+import torch
+
+from ..physics.sh1d import Constants1D
+from . import derivatives
+from .mlp import MLP
+
+
+class NonFiniteLossError(RuntimeError):
+    """A loss term or gradient became NaN/Inf."""
+
+
+class PINNModule(L.LightningModule):
+    def __init__(self, scene, model_cfg: dict, physics_cfg: dict, loss_cfg: dict, optim_cfg: dict,
+                 adam_steps: int, evaluator=None) -> None:
+        super().__init__()
+        self.automatic_optimization = False
+        self.scene = scene
+        self.net = MLP(scene.lower, scene.upper, scene.outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
+                       str(model_cfg.get("h_transform", "none")))
+        self.strategy = str(physics_cfg["derivatives"])
+        self.constants: Constants1D = scene.constants(float(physics_cfg["sign_smoothing"]))
+        self.weights = {k: float(loss_cfg[f"w_{k}"]) for k in ("pde", "ic", "bc", "data")}
+        self.optim_cfg = dict(optim_cfg)
+        self.adam_steps = int(adam_steps)
+        self.evaluator = evaluator  # callable(net) -> dict of validation scalars (exact/reference error)
+        self.history: list[dict] = []  # loss terms every log_every steps (also written to loss_history.csv)
+        self.log_every = 50
+
+    # -- loss -----------------------------------------------------------------------------------------------
+    def active_terms(self, points) -> list[str]:
+        present = {"pde": True, "ic": points.ic is not None, "bc": points.bc is not None, "data": points.data is not None}
+        return [k for k, w in self.weights.items() if w > 0 and present[k]]
+
+    def loss_terms(self, points) -> dict[str, torch.Tensor]:
+        terms: dict[str, torch.Tensor] = {}
+        active = self.active_terms(points)
+        if "pde" in active:
+            res = derivatives.residuals_1d(self.net, self.scene, self.constants, points.collocation, self.strategy)
+            terms["pde"] = sum(r.square().mean() for r in res.values())
+        if "ic" in active:
+            out = self.net(points.ic)
+            target = {"h": points.ic_h, "u": torch.zeros_like(points.ic_h)}
+            terms["ic"] = sum((out[:, k] - target[name]).square().mean() for k, name in enumerate(self.net.outputs))
+        if "bc" in active:
+            out = self.net(points.bc)
+            # Dirichlet h = 0 at both ends (the paper's 1D BC); only h is constrained there.
+            terms["bc"] = out[:, self.net.outputs.index("h")].square().mean() if "h" in self.net.outputs else None
+            if terms["bc"] is None:
+                del terms["bc"]
+        if "data" in active:
+            out = self.net(points.data)
+            terms["data"] = (out[:, self.net.outputs.index("h")] - points.data_h).square().mean()
+        return terms
+
+    def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
+        return sum(self.weights[k] * v for k, v in terms.items())
+
+    # -- training -------------------------------------------------------------------------------------------
+    @property
+    def points(self):
+        return self.trainer.datamodule.points
+
+    def on_fit_start(self) -> None:
+        self.trainer.datamodule.to_device(self.device)
+
+    def training_step(self, batch, batch_idx):
+        dm = self.trainer.datamodule
+        adam, lbfgs = self.optimizers()
+        step = self.global_step
+        if step < self.adam_steps:
+            if dm.maybe_resample(step):
+                self.log("train/resampled", float(dm.resample_count), batch_size=1)
+            adam.zero_grad(set_to_none=True)
+            terms = self.loss_terms(dm.points)
+            loss = self.total_loss(terms)
+            self._check_finite(loss, terms)
+            self.manual_backward(loss)
+            if self.optim_cfg.get("grad_clip", 0.0):
+                self.clip_gradients(adam, gradient_clip_val=float(self.optim_cfg["grad_clip"]), gradient_clip_algorithm="norm")
+            self._check_finite_grads()
+            adam.step()
+            scheduler = self.lr_schedulers()
+            if scheduler is not None:
+                scheduler.step(loss.detach())
+            stage = "adam"
+        else:
+            box: dict = {}
+
+            def closure():
+                lbfgs.zero_grad(set_to_none=True)
+                terms_ = self.loss_terms(dm.points)
+                loss_ = self.total_loss(terms_)
+                self._check_finite(loss_, terms_)
+                self.manual_backward(loss_)
+                box["terms"], box["loss"] = terms_, loss_
+                return loss_
+
+            lbfgs.step(closure)
+            terms, loss = box["terms"], box["loss"]
+            stage = "lbfgs"
+        if step % self.log_every == 0 or step == self.adam_steps - 1:
+            self._record(step, stage, loss, terms, adam)
+        return None
+
+    def _record(self, step, stage, loss, terms, adam) -> None:
+        row = {"step": step, "stage": stage, "loss": float(loss.detach())}
+        row.update({f"loss_{k}": float(v.detach()) for k, v in terms.items()})
+        row["lr"] = adam.param_groups[0]["lr"]
+        self.history.append(row)
+        self.log("train/loss", row["loss"], prog_bar=True, batch_size=1)
+        for k in terms:
+            self.log(f"train/loss_{k}", row[f"loss_{k}"], batch_size=1)
+        self.log("train/lr", row["lr"], batch_size=1)
+
+    def _check_finite(self, loss, terms) -> None:
+        if not torch.isfinite(loss):
+            bad = [k for k, v in terms.items() if not torch.isfinite(v)]
+            raise NonFiniteLossError(f"loss became non-finite at step {self.global_step} in term(s): {', '.join(bad) or 'total'}")
+
+    def _check_finite_grads(self) -> None:
+        for name, p in self.net.named_parameters():
+            if p.grad is not None and not torch.isfinite(p.grad).all():
+                raise NonFiniteLossError(f"gradient became non-finite at step {self.global_step} (parameter {name})")
+
+    def validation_step(self, batch, batch_idx):
+        if self.evaluator is None:
+            return
+        with torch.no_grad():
+            scalars = self.evaluator(self.net)
+        for k, v in scalars.items():
+            self.log(f"val/{k}", float(v), batch_size=1)
+
+    def configure_optimizers(self):
+        cfg = self.optim_cfg
+        adam = torch.optim.Adam(self.net.parameters(), lr=float(cfg["lr"]))
+        lbfgs = torch.optim.LBFGS(self.net.parameters(), lr=float(cfg.get("lbfgs_lr", 1.0)), max_iter=1,
+                                  history_size=int(cfg.get("lbfgs_history", 50)), line_search_fn="strong_wolfe",
+                                  tolerance_grad=0.0, tolerance_change=0.0)
+        optimizers = [adam, lbfgs]
+        if cfg.get("scheduler", "none") == "plateau":
+            plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(adam, factor=float(cfg["plateau_factor"]),
+                                                                 patience=int(cfg["plateau_patience"]))
+            return optimizers, [{"scheduler": plateau, "interval": "step"}]
+        return optimizers
+
+    # -- checkpoint extras ----------------------------------------------------------------------------------
+    def on_save_checkpoint(self, checkpoint: dict) -> None:
+        checkpoint["loss_history"] = self.history
+        checkpoint["outputs"] = list(self.net.outputs)
+
+    def on_load_checkpoint(self, checkpoint: dict) -> None:
+        self.history = list(checkpoint.get("loss_history", []))

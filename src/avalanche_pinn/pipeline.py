@@ -1,0 +1,164 @@
+"""One training run, end to end: validate -> scene -> points + module -> Trainer.fit -> evaluate -> write outputs.
+
+Outputs (in the run dir; see README "Output contract"): metrics.json, fields.npz, loss_history.csv, run_info.json,
+figures/*.png, checkpoints/last.ckpt, tb/ (TensorBoard). Everything is written atomically; a failed run writes
+status "failed" with the reason and never "ok".
+"""
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import pandas as pd
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint, TQDMProgressBar
+from lightning.pytorch.loggers import TensorBoardLogger
+from omegaconf import DictConfig, OmegaConf
+
+from . import io
+from .config import ConfigError, validate
+from .data.datamodule import PointsDataModule
+from .evaluation import figures
+from .evaluation.evaluate1d import Evaluator1D, Grid1D, error_metrics, predict_fields
+from .models.pinn_module import NonFiniteLossError, PINNModule
+from .provenance import provenance
+from .scenes import build_scene
+
+log = logging.getLogger(__name__)
+
+
+def _failed(run_dir: Path, case: str, reason: str, **extra) -> dict:
+    metrics = {"case": case, "status": "failed", "reason": reason, **extra}
+    io.write_json(run_dir / "metrics.json", metrics)
+    return metrics
+
+
+def load_init_weights(module: PINNModule, path: str) -> None:
+    """Initialise the network from another run's checkpoint; a shape mismatch is a ConfigError naming the tensors."""
+    if not Path(path).is_file():
+        raise ConfigError(f"init_from={path!r}: no such checkpoint file")
+    state = torch.load(path, map_location="cpu", weights_only=False)["state_dict"]
+    own = module.state_dict()
+    mismatched = [f"{k}: checkpoint {tuple(state[k].shape)} vs model {tuple(v.shape)}"
+                  for k, v in own.items() if k in state and state[k].shape != v.shape]
+    missing = [k for k in own if k not in state]
+    if mismatched or missing:
+        detail = "; ".join(mismatched[:3] + [f"missing {k}" for k in missing[:3]])
+        raise ConfigError(f"init_from={path!r} does not fit this scene/architecture: {detail}")
+    module.load_state_dict(state)
+
+
+def train(cfg: DictConfig, run_dir: str | Path) -> dict:
+    """Run one training job; returns the metrics dict (also written to metrics.json)."""
+    run_dir = Path(run_dir)
+    started = time.perf_counter()
+    validate(cfg)  # ConfigError before any work
+    scene = build_scene(cfg.case)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+
+    adam_steps = int(cfg.trainer.epochs)
+    lbfgs_steps = int(cfg.optim.lbfgs_steps)
+    total_steps = adam_steps + lbfgs_steps
+    needs_bc = "h" in scene.outputs  # the 1D BC constrains h only
+    datamodule = PointsDataModule(
+        scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
+        resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
+        beta_a=float(cfg.data.beta_a), beta_b=float(cfg.data.beta_b),
+        steps_per_epoch=min(total_steps, 1000), n_ic_needed=float(cfg.loss.w_ic) > 0,
+        n_bc_needed=needs_bc and float(cfg.loss.w_bc) > 0,
+    )
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps,
+                        evaluator=Evaluator1D(scene))
+    module.log_every = int(cfg.trainer.log_every)
+    if cfg.get("init_from"):
+        load_init_weights(module, str(cfg.init_from))
+
+    ckpt_dir = run_dir / "checkpoints"
+    ckpt_path = cfg.get("ckpt_path")
+    if ckpt_path == "last":
+        ckpt_path = str(ckpt_dir / "last.ckpt")
+        if not Path(ckpt_path).is_file():
+            raise ConfigError(f"ckpt_path=last: no {ckpt_path} (resume needs the original run dir: hydra.run.dir=...)")
+    elif ckpt_path and not Path(ckpt_path).is_file():
+        raise ConfigError(f"ckpt_path={ckpt_path!r}: no such checkpoint file")
+
+    checkpoint = ModelCheckpoint(dirpath=ckpt_dir, filename="step{step}", save_last=True, save_top_k=1,
+                                 every_n_train_steps=int(cfg.trainer.ckpt_every), auto_insert_metric_name=False)
+    logger = TensorBoardLogger(save_dir=str(run_dir), name="tb", version="", default_hp_metric=False)
+    callbacks = [checkpoint]
+    if cfg.trainer.progress_bar:
+        callbacks.append(TQDMProgressBar(refresh_rate=max(1, int(cfg.trainer.log_every))))
+    trainer = L.Trainer(
+        max_steps=total_steps, max_epochs=-1, max_time=cfg.trainer.max_time,
+        accelerator=str(cfg.trainer.accelerator), devices=cfg.trainer.devices, precision=cfg.trainer.precision,
+        logger=logger, callbacks=callbacks, enable_progress_bar=bool(cfg.trainer.progress_bar),
+        val_check_interval=min(int(cfg.trainer.val_every), total_steps), check_val_every_n_epoch=None,
+        num_sanity_val_steps=0, log_every_n_steps=1, inference_mode=False, deterministic=True,
+        enable_model_summary=False, default_root_dir=str(run_dir),
+    )
+    logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
+    train_started = time.perf_counter()
+    status, reason = "ok", None
+    try:
+        trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
+    except NonFiniteLossError as err:
+        status, reason = "failed", str(err)
+    train_time = time.perf_counter() - train_started
+    if trainer.interrupted and status == "ok":
+        status, reason = "failed", "interrupted (resume with ckpt_path=last and the same hydra.run.dir)"
+    if status == "ok":
+        trainer.save_checkpoint(ckpt_dir / "last.ckpt")
+
+    history = pd.DataFrame(module.history)
+    if len(history):
+        io.write_csv(run_dir / "loss_history.csv", history)
+    io.write_json(run_dir / "run_info.json", provenance())
+    steps_done = int(trainer.global_step)
+    if status != "ok":
+        return _failed(run_dir, scene.name, reason, epochs=steps_done, train_time_s=round(train_time, 3))
+
+    metrics = evaluate_1d(module, scene, cfg, run_dir, history, logger)
+    metrics = {"case": scene.name, "status": "ok", "wall_time_s": round(time.perf_counter() - started, 3),
+               "train_time_s": round(train_time, 3), "epochs": steps_done,
+               "stopped_by_max_time": steps_done < total_steps, **metrics,
+               "n_parameters": module.net.n_parameters(), "derivatives": module.strategy,
+               "friction_direction": scene.friction_direction, "device": str(module.device)}
+    io.write_json(run_dir / "metrics.json", metrics)
+    return metrics
+
+
+def evaluate_1d(module: PINNModule, scene, cfg, run_dir: Path, history: pd.DataFrame, logger) -> dict:
+    net = module.net.eval()
+    grid = Grid1D.for_scene(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt))
+    fields = predict_fields(net, scene, grid)
+    scalars, series = error_metrics(fields, net.outputs)
+    io.write_npz(run_dir / "fields.npz", x=grid.x, t=grid.t, **{k: fields[k] for k in ("h", "u", "h_exact", "u_exact")})
+    io.write_csv(run_dir / "rmse_vs_time.csv", pd.DataFrame({"t": grid.t, **series}))
+    if cfg.evaluation.figures:
+        fig_dir = run_dir / "figures"
+        for field in net.outputs:
+            fig = figures.profiles_1d(fields, grid.x, grid.t, cfg.evaluation.profile_times, field,
+                                      f"{scene.name}: {field} (PINN vs exact)")
+            io.save_figure(fig_dir / f"profiles_{field}.png", fig)
+            logger.experiment.add_figure(f"profiles/{field}", fig, global_step=module.global_step)
+            figures.close(fig)
+        fig = figures.rmse_vs_time(grid.t, series)
+        io.save_figure(fig_dir / "rmse_vs_time.png", fig)
+        figures.close(fig)
+        if len(history):
+            fig = figures.loss_history(history)
+            io.save_figure(fig_dir / "loss_history.png", fig)
+            figures.close(fig)
+        weights = np.concatenate([l.weight.detach().cpu().numpy().ravel() for l in net.layers])
+        scalars["final_weight_std"] = float(weights.std())
+        fig = figures.weight_histogram(weights)
+        io.save_figure(fig_dir / "weight_histogram.png", fig)
+        figures.close(fig)
+    for k, v in scalars.items():
+        logger.experiment.add_scalar(f"final/{k}", v, module.global_step)
+    logger.experiment.flush()
+    return scalars
