@@ -1,0 +1,428 @@
+"""Second-order Godunov finite volumes for the dimensional 2D Savage-Hutter equations (paper section 2.3).
+
+    h_t + (h u)_x + (h v)_y = 0
+    (h u)_t + (h u^2 + k g_z h^2/2)_x + (h u v)_y = g_x h - (u/|U|) h g_z tan(delta) - h k sgn(u_y) sin(phi) (g_z h)_y
+    (h v)_t + (h u v)_x + (h v^2 + k g_z h^2/2)_y =      - (v/|U|) h g_z tan(delta) - h k sgn(v_x) sin(phi) (g_z h)_x
+
+k = 1 (the paper's k_ap = 1, default) or the Savage-Hutter active/passive coefficient from the sign of div U.
+
+Scheme, per SSP-RK2 stage (U1 = E(U^n), U^{n+1} = (U^n + E(U1)) / 2):
+  * MUSCL: limited linear reconstruction of h, u, v (h's face values stay within its neighbours', so >= 0);
+  * HLL fluxes; a face whose two cells are both exactly at rest carries no mass (HLL's h-diffusion would
+    otherwise make a deposit held by friction creep); its pressure flux still acts, so a pile released at rest
+    starts moving one stage later;
+  * positivity: each face's flux is scaled by its donor cell's draining factor min(1, h / (dt * outflow)), so
+    h >= 0 in every cell after every stage whatever the CFL number, and mass stays conservative;
+  * explicit gravity and internal friction; then basal Coulomb friction applied to the updated momentum and
+    clamped at zero (stopping='clamp'), so friction never reverses the motion and deposits stop exactly;
+    stopping='none' applies it explicitly with the stage's old velocity direction (TITAN2D's default);
+  * cells with h <= h_dry carry no momentum.
+Only the bounding box of wet cells plus a 2-cell margin (+2 ghost layers) is computed. Boundaries are open
+(zero-gradient ghosts); the mass crossing them is accumulated as `outflow`.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .numerics import earth_pressure_coefficients, faces, hll, sign_dead_zone
+from .settings import ReferenceSettings
+
+
+@dataclass
+class Grid2D:
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+    nx: int
+    ny: int
+
+    @property
+    def dx(self) -> float:
+        return (self.x_max - self.x_min) / self.nx
+
+    @property
+    def dy(self) -> float:
+        return (self.y_max - self.y_min) / self.ny
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.x_min + (np.arange(self.nx) + 0.5) * self.dx
+
+    @property
+    def y(self) -> np.ndarray:
+        # symmetric construction: y_j = -y_{ny-1-j} exactly for a domain symmetric about 0
+        j = np.arange(self.ny)
+        c = 0.5 * (self.y_min + self.y_max)
+        half = 0.5 * (self.y_max - self.y_min)
+        return c + half * ((2.0 * j + 1.0 - self.ny) / self.ny)
+
+    @classmethod
+    def for_scene(cls, scene, dx: float) -> "Grid2D":
+        nx = max(1, int(round((scene.x_max - scene.x_min) / dx)))
+        ny = max(1, int(round((scene.y_max - scene.y_min) / dx)))
+        if nx < 5 or ny < 5:
+            raise ValueError(f"reference.dx={dx} gives a {nx} x {ny} grid; need at least 5 cells per direction")
+        return cls(scene.x_min, scene.x_max, scene.y_min, scene.y_max, nx, ny)
+
+
+def cell_average_initial_depth(scene, grid: Grid2D, n_sub: int) -> np.ndarray:
+    """Cell averages of the scene's h(x, y, 0) from n_sub x n_sub mid-point sub-samples (symmetric in y)."""
+    off = (np.arange(n_sub) + 0.5) / n_sub - 0.5  # symmetric offsets
+    h = np.zeros((grid.nx, grid.ny))
+    x = grid.x
+    y = grid.y
+    for ox in off:
+        xs = (x + ox * grid.dx)[:, None]
+        for oy in off:
+            ys = (y + oy * grid.dy)[None, :]
+            h += scene.initial_depth(xs, ys)
+    return h / (n_sub * n_sub)
+
+
+@dataclass
+class Physics2D:
+    gx: float
+    gz: float
+    mu: float  # tan(delta)
+    sin_phi: float
+    earth_pressure: str
+    k_act: float
+    k_pass: float
+    k_zero: float
+    stopping: str
+    dead_zone: float
+    h_dry: float
+
+    @classmethod
+    def from_scene(cls, scene, s: ReferenceSettings) -> "Physics2D":
+        ka, kp, k0 = earth_pressure_coefficients(scene.phi, scene.delta)
+        return cls(scene.g_x, scene.g_z, math.tan(scene.delta), math.sin(scene.phi), s.earth_pressure,
+                   ka, kp, k0, s.stopping, s.sign_dead_zone, s.h_dry)
+
+
+def _velocities(h, hu, hv, h_dry):
+    wet = h > h_dry
+    safe = np.where(wet, h, 1.0)
+    return np.where(wet, hu / safe, 0.0), np.where(wet, hv / safe, 0.0)
+
+
+def _fill_ghosts(a: np.ndarray, at_lo_x: bool, at_hi_x: bool, at_lo_y: bool, at_hi_y: bool) -> None:
+    """Zero-gradient (open) ghost layers where the working box touches the domain boundary."""
+    if at_lo_x:
+        a[0] = a[2]
+        a[1] = a[2]
+    if at_hi_x:
+        a[-1] = a[-3]
+        a[-2] = a[-3]
+    if at_lo_y:
+        a[:, 0] = a[:, 2]
+        a[:, 1] = a[:, 2]
+    if at_hi_y:
+        a[:, -1] = a[:, -3]
+        a[:, -2] = a[:, -3]
+
+
+def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: str):
+    """One forward-Euler stage on a padded box (2 ghost layers). Returns interior (h, hu, hv) and the net
+    mass flux out of the box (m^2/s * m summed over its boundary faces, i.e. m^3/s)."""
+    u, v = _velocities(h, hu, hv, ph.h_dry)
+    rest = (hu == 0.0) & (hv == 0.0)
+
+    # earth-pressure coefficient per cell (needs velocity gradients: computed on cells 1..n-2)
+    if ph.earth_pressure == "unity":
+        k = None
+    else:
+        div = np.zeros_like(h)
+        div[1:-1, 1:-1] = (u[2:, 1:-1] - u[:-2, 1:-1]) / (2 * dx) + (v[1:-1, 2:] - v[1:-1, :-2]) / (2 * dy)
+        sg = np.sign(div)
+        k = np.where(sg > 0, ph.k_act, np.where(sg < 0, ph.k_pass, ph.k_zero))
+        k = np.where(h > 0, k, 1.0)
+
+    # ---- x faces (interior rows only) ----
+    hx, ux, vx = h[:, 2:-2], u[:, 2:-2], v[:, 2:-2]
+    hL, hR = faces(hx, 0, order, limiter)
+    uL, uR = faces(ux, 0, order, limiter)
+    vL, vR = faces(vx, 0, order, limiter)
+    if k is None:
+        kL = kR = 1.0
+    else:
+        kx = k[:, 2:-2]
+        kL, kR = kx[1:-2], kx[2:-1]
+    Fh, Fu, Fv = hll(hL, uL, vL, kL, hR, uR, vR, kR, ph.gz)
+    rx = rest[:, 2:-2]
+    rest_x = rx[1:-2] & rx[2:-1]
+    Fh = np.where(rest_x, 0.0, Fh)
+
+    # ---- y faces (interior columns only) ----
+    hy, uy, vy = h[2:-2, :], u[2:-2, :], v[2:-2, :]
+    hS, hN = faces(hy, 1, order, limiter)
+    vS, vN = faces(vy, 1, order, limiter)
+    uS, uN = faces(uy, 1, order, limiter)
+    if k is None:
+        kS = kN = 1.0
+    else:
+        ky = k[2:-2, :]
+        kS, kN = ky[:, 1:-2], ky[:, 2:-1]
+    Gh, Gv, Gu = hll(hS, vS, uS, kS, hN, vN, uN, kN, ph.gz)
+    ry = rest[2:-2, :]
+    rest_y = ry[:, 1:-2] & ry[:, 2:-1]
+    Gh = np.where(rest_y, 0.0, Gh)
+
+    hc = h[2:-2, 2:-2]
+    # ---- positivity: draining-time scaling of each face flux by its donor cell's factor ----
+    out = (np.maximum(Fh[1:], 0.0) + np.maximum(-Fh[:-1], 0.0)) / dx + (
+        np.maximum(Gh[:, 1:], 0.0) + np.maximum(-Gh[:, :-1], 0.0)
+    ) / dy
+    need = dt * out
+    over = need > hc
+    if over.any():
+        theta = np.where(over, hc / np.where(over, need, 1.0), 1.0)
+        tpad = np.ones((theta.shape[0] + 2, theta.shape[1]))
+        tpad[1:-1] = theta
+        fx = np.where(Fh > 0.0, tpad[:-1], tpad[1:])
+        tpad = np.ones((theta.shape[0], theta.shape[1] + 2))
+        tpad[:, 1:-1] = theta
+        fy = np.where(Gh > 0.0, tpad[:, :-1], tpad[:, 1:])
+        Fh, Fu, Fv = Fh * fx, Fu * fx, Fv * fx
+        Gh, Gu, Gv = Gh * fy, Gu * fy, Gv * fy
+
+    dtx = dt / dx
+    dty = dt / dy
+    h_new = hc - (dtx * (Fh[1:] - Fh[:-1]) + dty * (Gh[:, 1:] - Gh[:, :-1]))
+    h_new = np.maximum(h_new, 0.0)  # removes round-off negatives (|.| ~ 1e-20) only
+    hu_new = hu[2:-2, 2:-2] - (dtx * (Fu[1:] - Fu[:-1]) + dty * (Gu[:, 1:] - Gu[:, :-1]))
+    hv_new = hv[2:-2, 2:-2] - (dtx * (Fv[1:] - Fv[:-1]) + dty * (Gv[:, 1:] - Gv[:, :-1]))
+
+    # ---- explicit sources: gravity, internal friction ----
+    uc, vc = u[2:-2, 2:-2], v[2:-2, 2:-2]
+    dhdy = (h[2:-2, 3:-1] - h[2:-2, 1:-3]) / (2 * dy)
+    dhdx = (h[3:-1, 2:-2] - h[1:-3, 2:-2]) / (2 * dx)
+    dudy = (u[2:-2, 3:-1] - u[2:-2, 1:-3]) / (2 * dy)
+    dvdx = (v[3:-1, 2:-2] - v[1:-3, 2:-2]) / (2 * dx)
+    kc = 1.0 if k is None else k[2:-2, 2:-2]
+    int_x = hc * kc * sign_dead_zone(dudy, ph.dead_zone) * ph.sin_phi * ph.gz * dhdy
+    int_y = hc * kc * sign_dead_zone(dvdx, ph.dead_zone) * ph.sin_phi * ph.gz * dhdx
+    hu_new += dt * (ph.gx * hc - int_x)
+    hv_new -= dt * int_y
+
+    # ---- basal Coulomb friction ----
+    if ph.stopping == "clamp":
+        mag = np.sqrt(hu_new * hu_new + hv_new * hv_new)
+        lim = dt * ph.gz * ph.mu * h_new
+        moving = mag > lim
+        fac = np.where(moving, 1.0 - lim / np.where(moving, mag, 1.0), 0.0)
+        hu_new *= fac
+        hv_new *= fac
+        held = ~moving
+    else:
+        held = None
+        speed = np.sqrt(uc * uc + vc * vc)
+        movingc = speed > 0.0
+        inv = np.where(movingc, 1.0 / np.where(movingc, speed, 1.0), 0.0)
+        fr = dt * ph.gz * ph.mu * hc * inv
+        hu_new -= fr * uc
+        hv_new -= fr * vc
+
+    dry = h_new <= ph.h_dry
+    hu_new = np.where(dry, 0.0, hu_new)
+    hv_new = np.where(dry, 0.0, hv_new)
+    boundary_flux = (Fh[-1].sum() - Fh[0].sum()) * dy + (Gh[:, -1].sum() - Gh[:, 0].sum()) * dx
+    return h_new, hu_new, hv_new, boundary_flux, held
+
+
+def max_rate(h, hu, hv, dx, dy, ph: Physics2D) -> float:
+    """max over cells of (|u| + c)/dx + (|v| + c)/dy (1/s), c = sqrt(k_max g_z h)."""
+    u, v = _velocities(h, hu, hv, ph.h_dry)
+    kmax = 1.0 if ph.earth_pressure == "unity" else max(ph.k_pass, ph.k_act, ph.k_zero)
+    c = np.sqrt(kmax * ph.gz * h)
+    r = (np.abs(u) + c) / dx + (np.abs(v) + c) / dy
+    return float(r.max()) if r.size else 0.0
+
+
+@dataclass
+class Run2D:
+    grid: Grid2D
+    t: np.ndarray
+    h: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    diagnostics: dict
+    stats: dict = field(default_factory=dict)
+
+
+def wet_bbox(h: np.ndarray, margin: int):
+    """(i0, i1, j0, j1): the wet cells' bounding box (h > 0) grown by `margin`, clipped; None if all dry."""
+    rows = np.flatnonzero(h.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(h.any(axis=0))
+    nx, ny = h.shape
+    return (max(rows[0] - margin, 0), min(rows[-1] + 1 + margin, nx), max(cols[0] - margin, 0),
+            min(cols[-1] + 1 + margin, ny))
+
+
+def snapshot_times(scene, s: ReferenceSettings) -> np.ndarray:
+    ts = list(np.linspace(0.0, scene.t_max, s.n_snapshots))
+    ts += list(getattr(scene, "profile_times", ()) or ())
+    ts += list(getattr(scene, "contour_times", ()) or ())
+    ts += list(s.snapshot_times or ())
+    ts = np.array(sorted(float(t) for t in ts if 0.0 <= t <= scene.t_max + 1e-12))
+    ts = np.minimum(ts, scene.t_max)
+    keep = np.concatenate([[True], np.diff(ts) > 1e-9])
+    return ts[keep]
+
+
+def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None, hv0=None,
+             log=None, diag_fn=None) -> Run2D:
+    """Run the 2D solver from the scene's initial condition (or from h0/hu0/hv0 on the same grid)."""
+    from .diagnostics import diagnostics_row
+
+    grid = Grid2D.for_scene(scene, s.dx)
+    ph = Physics2D.from_scene(scene, s)
+    dx, dy = grid.dx, grid.dy
+    nx, ny = grid.nx, grid.ny
+    G = 2  # ghost layers
+    H = np.zeros((nx + 2 * G, ny + 2 * G))
+    HU = np.zeros_like(H)
+    HV = np.zeros_like(H)
+    H[G:-G, G:-G] = cell_average_initial_depth(scene, grid, s.supersample) if h0 is None else h0
+    if hu0 is not None:
+        HU[G:-G, G:-G] = hu0
+    if hv0 is not None:
+        HV[G:-G, G:-G] = hv0
+    v0 = float(H.sum()) * dx * dy
+
+    t_snap = snapshot_times(scene, s)
+    n_t = len(t_snap)
+    out_h = np.zeros((n_t, nx, ny))
+    out_u = np.zeros_like(out_h)
+    out_v = np.zeros_like(out_h)
+    diag_times = np.arange(0.0, scene.t_max + 1e-12, s.diag_dt)
+    if diag_times[-1] < scene.t_max - 1e-12:
+        diag_times = np.append(diag_times, scene.t_max)
+    rows = []
+    xs, ys = grid.x, grid.y
+
+    def record_snapshot(k):
+        hi = H[G:-G, G:-G]
+        out_h[k] = hi
+        u, v = _velocities(hi, HU[G:-G, G:-G], HV[G:-G, G:-G], ph.h_dry)
+        out_u[k] = u
+        out_v[k] = v
+
+    t = 0.0
+    outflow = 0.0
+    steps = 0
+    cells_updated = 0
+    k_snap = 0
+    k_diag = 0
+    t_wall0 = _time.perf_counter()
+    last_print = t_wall0
+    stationary = False
+    margin = 2
+    while True:
+        # record everything due at the current time
+        while k_snap < n_t and t_snap[k_snap] <= t + 1e-12:
+            record_snapshot(k_snap)
+            k_snap += 1
+        while k_diag < len(diag_times) and diag_times[k_diag] <= t + 1e-12:
+            rows.append(diagnostics_row(t, H[G:-G, G:-G], HU[G:-G, G:-G], HV[G:-G, G:-G], xs, ys, dx, dy,
+                                        scene.wet_threshold, outflow, ph.h_dry))
+            k_diag += 1
+        if k_snap >= n_t and k_diag >= len(diag_times):
+            break
+        if stationary:
+            # the state no longer changes: fill what is left
+            t = min(t_snap[k_snap] if k_snap < n_t else np.inf, diag_times[k_diag] if k_diag < len(diag_times) else np.inf)
+            continue
+        if steps >= s.max_steps:
+            raise RuntimeError(f"reference solver exceeded max_steps={s.max_steps} at t={t:.4g} s")
+
+        Hi = H[G:-G, G:-G]
+        if s.wet_box:
+            box = wet_bbox(Hi, margin)
+        else:
+            box = (0, nx, 0, ny)
+        if box is None:  # everything has left the domain
+            stationary = True
+            continue
+        i0, i1, j0, j1 = box
+        sl = (slice(i0, i1 + 2 * G), slice(j0, j1 + 2 * G))
+        inner = (slice(i0 + G, i1 + G), slice(j0 + G, j1 + G))
+        edges = (i0 == 0, i1 == nx, j0 == 0, j1 == ny)
+
+        h0b = H[sl].copy()
+        hu0b = HU[sl].copy()
+        hv0b = HV[sl].copy()
+        for a in (h0b, hu0b, hv0b):
+            _fill_ghosts(a, *edges)
+        rate = max_rate(h0b[G:-G, G:-G], hu0b[G:-G, G:-G], hv0b[G:-G, G:-G], dx, dy, ph)
+        t_next = min(t_snap[k_snap] if k_snap < n_t else scene.t_max,
+                     diag_times[k_diag] if k_diag < len(diag_times) else scene.t_max)
+        dt = s.cfl / rate if rate > 0 else t_next - t
+        if t + dt >= t_next - 1e-12 * max(1.0, t_next):
+            dt = t_next - t
+        at_rest_before = not (hu0b.any() or hv0b.any())
+
+        h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter)
+        w_h = h0b.copy()
+        w_hu = hu0b.copy()
+        w_hv = hv0b.copy()
+        w_h[G:-G, G:-G] = h1
+        w_hu[G:-G, G:-G] = hu1
+        w_hv[G:-G, G:-G] = hv1
+        for a in (w_h, w_hu, w_hv):
+            _fill_ghosts(a, *edges)
+        h2, hu2, hv2, b2, held2 = explicit_stage(w_h, w_hu, w_hv, dt, dx, dy, ph, s.order, s.limiter)
+        hn = 0.5 * (h0b[G:-G, G:-G] + h2)
+        hun = 0.5 * (hu0b[G:-G, G:-G] + hu2)
+        hvn = 0.5 * (hv0b[G:-G, G:-G] + hv2)
+        dry = hn <= ph.h_dry
+        if held2 is not None:
+            # friction held the cell at the end of the step: it stays at rest (the RK average alone would only
+            # halve its momentum each step, a numerical creep that never stops)
+            dry |= held2
+        hun = np.where(dry, 0.0, hun)
+        hvn = np.where(dry, 0.0, hvn)
+        H[inner] = hn
+        HU[inner] = hun
+        HV[inner] = hvn
+        outflow += 0.5 * dt * (b1 + b2)
+        t = t + dt if dt != t_next - t else t_next
+        steps += 1
+        cells_updated += (i1 - i0) * (j1 - j0)
+        if at_rest_before and not (hun.any() or hvn.any()) and s.stopping == "clamp":
+            stationary = True
+        if not np.isfinite(hn).all():  # pragma: no cover - a bug, never expected
+            raise FloatingPointError(f"non-finite depth at t={t:.6g} s (step {steps})")
+        if log is not None and s.progress:
+            now = _time.perf_counter()
+            if now - last_print > 2.0:
+                log(f"reference: t = {t:.4f} / {scene.t_max} s, step {steps}, box {i1 - i0}x{j1 - j0} cells")
+                last_print = now
+
+    wall = _time.perf_counter() - t_wall0
+    v_end = float(H.sum()) * dx * dy
+    diag = {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
+    stats = {
+        "steps": steps,
+        "wall_time_s": wall,
+        "cells_updated": int(cells_updated),
+        "volume_initial_m3": v0,
+        "volume_final_m3": v_end,
+        "outflow_m3": outflow,
+        "volume_error_rel": (v_end + outflow - v0) / v0 if v0 > 0 else 0.0,
+        "stationary_at_end": bool(stationary),
+        "t_reached": float(t),
+        "nx": nx,
+        "ny": ny,
+        "dx": dx,
+        "dy": dy,
+    }
+    return Run2D(grid, t_snap, out_h, out_u, out_v, diag, stats)

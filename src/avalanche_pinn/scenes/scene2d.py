@@ -1,0 +1,237 @@
+"""The 2D scenes (SI units): the Maeno et al. (2013) cylinder collapse C1-C4 and the paper's pseudo-2D strip.
+
+A Scene2D holds what defines the physical problem and nothing about how it is solved: slope and friction
+constants, domain, time window, initial condition (numpy or torch), snapshot times, observation points. The PINN
+side and the finite-volume reference both read the same object; neither re-derives its constants.
+
+Conventions: x downslope, y cross-slope, z bed-normal; g_x = g sin(zeta) drives the flow downslope, g_z = g cos(zeta)
+is the bed-normal gravity; angles are stored in radians (config keys are in degrees, `*_deg`).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Optional
+
+import numpy as np
+
+KINDS_2D = ("pile2d", "strip2d")
+
+
+def _get(c: Any, key: str, default: Any = None) -> Any:
+    try:
+        value = c.get(key, default)
+    except AttributeError:  # pragma: no cover - plain objects
+        value = getattr(c, key, default)
+    return default if value is None and default is not None else value
+
+
+@dataclass(frozen=True)
+class Scene2D:
+    name: str
+    kind: str  # pile2d | strip2d
+    zeta: float  # slope angle, radians
+    delta: float  # basal friction angle, radians
+    phi: float  # internal friction angle, radians
+    g: float  # m/s^2
+    rho: float  # kg/m^3
+    H0: float  # pile height / ridge peak height, m
+    R0: float  # pile radius / ridge half-width, m
+    x_c: float  # pile centre / ridge centre line, m
+    y_c: float
+    x_min: float
+    x_max: float
+    y_min: float
+    y_max: float
+    t_max: float
+    mass_kg: Optional[float] = None  # as configured (None: from the initial volume)
+    profile_times: tuple = ()
+    contour_times: tuple = ()
+    observation_points: tuple = ()  # ((x, y), ...) in m
+    observations: Optional[str] = None  # path of a user CSV, or None (synthetic, sampled from the reference)
+
+    dimension = 2
+    nondimensional = False
+
+    # ---- derived constants -------------------------------------------------------------------------------
+    @property
+    def g_x(self) -> float:
+        return self.g * math.sin(self.zeta)
+
+    @property
+    def g_z(self) -> float:
+        return self.g * math.cos(self.zeta)
+
+    @property
+    def g_y(self) -> float:
+        return 0.0
+
+    @property
+    def mu(self) -> float:
+        """Basal friction coefficient tan(delta)."""
+        return math.tan(self.delta)
+
+    @property
+    def wet_threshold(self) -> float:
+        """Depth above which a point counts as wetted (the paper's H0/50)."""
+        return self.H0 / 50.0
+
+    @property
+    def volume(self) -> float:
+        """Analytic initial volume (m^3): cylinder pi R0^2 H0; strip (4/3) H0 R0 (y_max - y_min)."""
+        if self.kind == "pile2d":
+            return math.pi * self.R0**2 * self.H0
+        return 4.0 / 3.0 * self.H0 * self.R0 * (self.y_max - self.y_min)
+
+    @property
+    def mass(self) -> float:
+        """Released mass (kg): as configured, else rho times the initial volume."""
+        return float(self.mass_kg) if self.mass_kg is not None else self.rho * self.volume
+
+    @property
+    def lower(self) -> tuple[float, float, float]:
+        return (self.x_min, self.y_min, 0.0)
+
+    @property
+    def upper(self) -> tuple[float, float, float]:
+        return (self.x_max, self.y_max, self.t_max)
+
+    @property
+    def symmetric_in_y(self) -> bool:
+        """True when the problem is mirror-symmetric about y = y_c (and the domain about it too)."""
+        return abs((self.y_min + self.y_max) / 2.0 - self.y_c) < 1e-12
+
+    # ---- initial condition -------------------------------------------------------------------------------
+    def initial_depth(self, x, y):
+        """h(x, y, 0). Cylinder: H0 inside r < R0, else 0. Strip: H0 (1 - ((x - x_c)/R0)^2)_+, uniform in y.
+
+        Works on numpy arrays (and floats) and on torch tensors (broadcasting x against y).
+        """
+        if isinstance(x, (int, float)):
+            x = np.asarray(x, dtype=np.float64)
+        if isinstance(y, (int, float)):
+            y = np.asarray(y, dtype=np.float64)
+        if self.kind == "pile2d":
+            r2 = (x - self.x_c) ** 2 + (y - self.y_c) ** 2
+            return self.H0 * (r2 < self.R0**2) + 0.0 * y
+        xi = (x - self.x_c) / self.R0
+        return self.H0 * (1.0 - xi * xi).clip(min=0.0) + 0.0 * y
+
+    def initial_velocity(self, x, y):
+        """(u, v) at t = 0: the material is released at rest."""
+        zero = 0.0 * x + 0.0 * y
+        return zero, zero
+
+    # ---- validation & identity ---------------------------------------------------------------------------
+    def validate(self) -> None:
+        """Raise ValueError (one line) when the scene is not a well-posed problem."""
+        if self.kind not in KINDS_2D:
+            raise ValueError(f"case.kind={self.kind!r} is not a 2D scene kind; expected one of {', '.join(KINDS_2D)}")
+        if not (self.H0 > 0 and math.isfinite(self.H0)):
+            raise ValueError(f"case.H0_m must be > 0, got {self.H0}")
+        if not (self.R0 > 0 and math.isfinite(self.R0)):
+            what = "R0_m" if self.kind == "pile2d" else "half_width_m"
+            raise ValueError(f"case.{what} must be > 0, got {self.R0}")
+        if not (self.t_max > 0 and math.isfinite(self.t_max)):
+            raise ValueError(f"case.t_max must be > 0, got {self.t_max}")
+        if not (self.x_max > self.x_min and self.y_max > self.y_min):
+            raise ValueError(
+                f"empty domain: x in [{self.x_min}, {self.x_max}], y in [{self.y_min}, {self.y_max}]"
+            )
+        if self.g <= 0:
+            raise ValueError(f"case.g_m_s2 must be > 0, got {self.g}")
+        if self.rho <= 0:
+            raise ValueError(f"case.rho_kg_m3 must be > 0, got {self.rho}")
+        for label, ang in (("zeta_deg", self.zeta), ("delta_deg", self.delta), ("phi_deg", self.phi)):
+            if not (0.0 <= ang < math.pi / 2):
+                raise ValueError(f"case.{label} must be in [0, 90) degrees, got {math.degrees(ang)}")
+        if self.kind == "pile2d":
+            inside = (
+                self.x_c - self.R0 >= self.x_min
+                and self.x_c + self.R0 <= self.x_max
+                and self.y_c - self.R0 >= self.y_min
+                and self.y_c + self.R0 <= self.y_max
+            )
+            if not inside:
+                raise ValueError(
+                    f"pile (centre ({self.x_c}, {self.y_c}) m, R0={self.R0} m) lies outside the domain "
+                    f"x in [{self.x_min}, {self.x_max}], y in [{self.y_min}, {self.y_max}]"
+                )
+        else:
+            if not (self.x_c - self.R0 >= self.x_min and self.x_c + self.R0 <= self.x_max):
+                raise ValueError(
+                    f"ridge (centre x={self.x_c} m, half-width {self.R0} m) lies outside the domain "
+                    f"x in [{self.x_min}, {self.x_max}]"
+                )
+        for label, times in (("profile_times_s", self.profile_times), ("contour_times_s", self.contour_times)):
+            for t in times:
+                if not (0.0 <= t <= self.t_max + 1e-12):
+                    raise ValueError(f"case.{label} contains {t}, outside the window [0, {self.t_max}]")
+
+    def params(self) -> dict:
+        """The scene's defining parameters as a plain dict (for a content hash and for reports)."""
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "zeta_rad": self.zeta,
+            "delta_rad": self.delta,
+            "phi_rad": self.phi,
+            "g_m_s2": self.g,
+            "rho_kg_m3": self.rho,
+            "H0_m": self.H0,
+            "R0_m": self.R0,
+            "x_c_m": self.x_c,
+            "y_c_m": self.y_c,
+            "x_min": self.x_min,
+            "x_max": self.x_max,
+            "y_min": self.y_min,
+            "y_max": self.y_max,
+            "t_max": self.t_max,
+            "profile_times_s": list(self.profile_times),
+            "contour_times_s": list(self.contour_times),
+        }
+
+
+def build_scene2d(case_cfg: Any) -> Scene2D:
+    """Scene2D from a `case` config node (dict-like: OmegaConf DictConfig or dict). Validates it."""
+    c = case_cfg
+    kind = str(_get(c, "kind"))
+    deg = math.radians
+    if kind == "pile2d":
+        R0 = float(_get(c, "R0_m"))
+        x_c = float(_get(c, "x_c_m", 0.0))
+        y_c = float(_get(c, "y_c_m", 0.0))
+    elif kind == "strip2d":
+        R0 = float(_get(c, "half_width_m"))
+        x_c = float(_get(c, "x_c_m"))
+        y_c = float(_get(c, "y_c_m", 0.0))
+    else:
+        raise ValueError(f"case.kind={kind!r} is not a 2D scene kind; expected one of {', '.join(KINDS_2D)}")
+    pts = _get(c, "observation_points_m", None) or []
+    obs = _get(c, "observations", None)
+    mass = _get(c, "mass_kg", None)
+    scene = Scene2D(
+        name=str(_get(c, "name")),
+        kind=kind,
+        zeta=deg(float(_get(c, "zeta_deg"))),
+        delta=deg(float(_get(c, "delta_deg"))),
+        phi=deg(float(_get(c, "phi_deg"))),
+        g=float(_get(c, "g_m_s2", 9.81)),
+        rho=float(_get(c, "rho_kg_m3")),
+        H0=float(_get(c, "H0_m")),
+        R0=R0,
+        x_c=x_c,
+        y_c=y_c,
+        x_min=float(_get(c, "x_min")),
+        x_max=float(_get(c, "x_max")),
+        y_min=float(_get(c, "y_min")),
+        y_max=float(_get(c, "y_max")),
+        t_max=float(_get(c, "t_max")),
+        mass_kg=None if mass is None else float(mass),
+        profile_times=tuple(float(t) for t in (_get(c, "profile_times_s", None) or [])),
+        contour_times=tuple(float(t) for t in (_get(c, "contour_times_s", None) or [])),
+        observation_points=tuple((float(p[0]), float(p[1])) for p in pts),
+        observations=None if obs is None else str(obs),
+    )
+    scene.validate()
+    return scene
