@@ -157,7 +157,8 @@ def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: st
     Fh, Fu, Fv = hll(hL, uL, vL, kL, hR, uR, vR, kR, ph.gz)
     rx = rest[:, 2:-2]
     rest_x = rx[1:-2] & rx[2:-1]
-    Fh = np.where(rest_x, 0.0, Fh)
+    if ph.stopping == "clamp":
+        Fh = np.where(rest_x, 0.0, Fh)
 
     # ---- y faces (interior columns only) ----
     hy, uy, vy = h[2:-2, :], u[2:-2, :], v[2:-2, :]
@@ -172,7 +173,8 @@ def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: st
     Gh, Gv, Gu = hll(hS, vS, uS, kS, hN, vN, uN, kN, ph.gz)
     ry = rest[2:-2, :]
     rest_y = ry[:, 1:-2] & ry[:, 2:-1]
-    Gh = np.where(rest_y, 0.0, Gh)
+    if ph.stopping == "clamp":
+        Gh = np.where(rest_y, 0.0, Gh)
 
     hc = h[2:-2, 2:-2]
     # ---- positivity: draining-time scaling of each face flux by its donor cell's factor ----

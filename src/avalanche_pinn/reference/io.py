@@ -1,0 +1,93 @@
+"""Atomic file writes, the reference.npz / diagnostics.csv formats, and the content-hash cache."""
+from __future__ import annotations
+
+import hashlib
+import io as _io
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+CACHE_ENV = "AVALANCHE_PINN_CACHE"
+FORMAT_VERSION = 1  # bump when the solver's results change for the same settings
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def atomic_write_text(path, text: str) -> None:
+    _atomic_write_bytes(Path(path), text.encode("utf-8"))
+
+
+def atomic_save_npz(path, **arrays: Any) -> None:
+    buf = _io.BytesIO()
+    np.savez(buf, **arrays)
+    _atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def csv_text(columns: dict, order: Optional[list] = None) -> str:
+    keys = list(order or columns.keys())
+    n = len(columns[keys[0]]) if keys else 0
+    lines = [",".join(keys)]
+    for i in range(n):
+        lines.append(",".join(repr(float(columns[k][i])) for k in keys))
+    return "\n".join(lines) + "\n"
+
+
+def repo_root() -> Path:
+    here = Path(__file__).resolve()
+    root = here.parents[3]
+    if (root / "pyproject.toml").exists():
+        return root
+    return Path.cwd()
+
+
+def cache_dir(configured: Optional[str] = None) -> Path:
+    """The cache folder: the configured one, else $AVALANCHE_PINN_CACHE, else <repo>/.cache/reference."""
+    if configured:
+        return Path(configured).expanduser()
+    env = os.environ.get(CACHE_ENV)
+    if env:
+        return Path(env).expanduser()
+    return repo_root() / ".cache" / "reference"
+
+
+def _canonical(obj: Any) -> Any:
+    if isinstance(obj, float):
+        return float(repr(obj)) if obj == obj else "nan"
+    if isinstance(obj, (list, tuple)):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, dict):
+        return {str(k): _canonical(v) for k, v in sorted(obj.items())}
+    if isinstance(obj, (np.floating,)):
+        return float(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    return obj
+
+
+def content_hash(scene_params: dict, settings: dict) -> str:
+    payload = json.dumps(
+        {"scene": _canonical(scene_params), "solver": _canonical(settings), "format": FORMAT_VERSION},
+        sort_keys=True,
+        separators=(",", ":"),
+    )
+    return hashlib.sha256(payload.encode("utf-8")).hexdigest()[:20]
