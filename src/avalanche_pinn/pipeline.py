@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import time
+import warnings
 from pathlib import Path
 
 import lightning as L
@@ -28,6 +29,10 @@ from .provenance import provenance
 from .scenes import build_scene
 
 log = logging.getLogger(__name__)
+# One Lightning step is one optimiser step here, so the post-step state is the one a checkpoint should hold.
+warnings.filterwarnings("ignore", message="Using ModelCheckpoint with manual optimization")
+warnings.filterwarnings("ignore", message=".*isinstance.treespec, LeafSpec.*")
+warnings.filterwarnings("ignore", message=".*does not have many workers.*")
 
 
 def _failed(run_dir: Path, case: str, reason: str, **extra) -> dict:

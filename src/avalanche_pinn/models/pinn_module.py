@@ -104,11 +104,12 @@ class PINNModule(L.LightningModule):
                 loss_ = self.total_loss(terms_)
                 self._check_finite(loss_, terms_)
                 self.manual_backward(loss_)
-                box["terms"], box["loss"] = terms_, loss_
+                # Keep the first evaluation: it is at the accepted point; later ones are line-search trials.
+                box.setdefault("terms", terms_)
                 return loss_
 
-            lbfgs.step(closure)
-            terms, loss = box["terms"], box["loss"]
+            loss = lbfgs.step(closure)
+            terms = box["terms"]
             stage = "lbfgs"
         if step % self.log_every == 0 or step == self.adam_steps - 1:
             self._record(step, stage, loss, terms, adam)

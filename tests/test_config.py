@@ -1,0 +1,89 @@
+"""Every scene's config composes and validates; bad values stop with one clear line before any work."""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from avalanche_pinn.config import ConfigError, validate
+from conftest import CONF, ROOT, compose
+
+CASES_1D = ["sh1d_coupled", "sh1d_decoupled_h", "sh1d_decoupled_u"]
+PAPER_1D = {  # Table hp_settings: width, epochs, N_col, N_ic, N_bc
+    "sh1d_decoupled_h": (8, 5000, 2000, 1000, 1000),
+    "sh1d_decoupled_u": (32, 10000, 10000, 2000, 0),
+    "sh1d_coupled": (64, 20000, 20000, 3000, 3000),
+}
+
+
+@pytest.mark.parametrize("case", CASES_1D)
+def test_1d_scene_composes_with_the_papers_settings(case):
+    cfg = compose([f"case={case}"])
+    validate(cfg)
+    width, epochs, n_col, n_ic, n_bc = PAPER_1D[case]
+    assert (cfg.model.width, cfg.model.depth, cfg.trainer.epochs) == (width, 5, epochs)
+    assert (cfg.data.n_collocation, cfg.data.n_ic, cfg.data.n_bc) == (n_col, n_ic, n_bc)
+    assert cfg.optim.lr == 1e-3 and cfg.optim.scheduler == "none"
+    assert (cfg.case.x_min, cfg.case.x_max, cfg.case.t_max) == (-8.0, 10.0, 4.0)
+    assert cfg.case.friction_direction == "downslope"
+    assert cfg.loss.w_pde == cfg.loss.w_ic == cfg.loss.w_bc == 1.0
+
+
+def test_command_line_overrides_win_over_case_defaults():
+    cfg = compose(["case=sh1d_decoupled_h", "model.width=32", "seed=3", "trainer.max_time=00:00:02:00"])
+    assert cfg.model.width == 32 and cfg.seed == 3 and cfg.trainer.max_time == "00:00:02:00"
+
+
+def test_every_case_file_composes():
+    for path in sorted((CONF / "case").glob("*.yaml")):
+        cfg = compose([f"case={path.stem}"])
+        assert cfg.case.name == path.stem
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("model.width=0", "model.width=0 must be a positive integer"),
+        ("model.depth=-1", "model.depth"),
+        ("trainer.epochs=0", "trainer.epochs=0 must be >= 1"),
+        ("case.zeta_deg=95", "case.zeta_deg=95"),
+        ("case.delta_deg=0", "case.delta_deg=0"),
+        ("case.x_min=20", "case.x_min=20"),
+        ("optim.lr=-1", "optim.lr"),
+        ("data.resample_every=-5", "data.resample_every"),
+        ("physics.derivatives=magic", "physics.derivatives"),
+        ("trainer.max_time=soon", "trainer.max_time"),
+        ("+model.colour=red", "unknown key(s) in model"),
+    ],
+)
+def test_bad_values_raise_a_config_error(override, message):
+    cfg = compose([override])
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        validate(cfg)
+
+
+def run_train(args, tmp_path):
+    return subprocess.run([sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={tmp_path}", *args],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120)
+
+
+def test_bad_config_exits_nonzero_with_one_line_and_no_success(tmp_path):
+    out = run_train(["model.width=0"], tmp_path / "run")
+    assert out.returncode == 2
+    assert out.stderr.strip().splitlines()[-1] == "error: model.width=0 must be a positive integer"
+    assert not (tmp_path / "run" / "metrics.json").exists()
+    assert not (tmp_path / "run" / "checkpoints").exists()
+
+
+def test_unknown_case_lists_the_known_ones(tmp_path):
+    out = run_train(["case=c9"], tmp_path / "run")
+    assert out.returncode != 0
+    assert "Could not find 'case/c9'" in out.stderr and "sh1d_coupled" in out.stderr
+    assert "Traceback" not in out.stderr
+
+
+def test_override_typo_gets_hydras_message(tmp_path):
+    out = run_train(["modle.width=3"], tmp_path / "run")
+    assert out.returncode != 0
+    assert "modle" in out.stderr and "Traceback" not in out.stderr

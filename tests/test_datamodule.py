@@ -1,0 +1,54 @@
+"""Point sampling: domain, resampling, seeded sequences, checkpointed state."""
+import torch
+
+from avalanche_pinn.data.datamodule import PointsDataModule
+from avalanche_pinn.scenes.sh1d import SimilarityScene1D
+from conftest import compose
+
+
+def make(seed=0, resample_every=10, **kw):
+    scene = SimilarityScene1D.from_config(compose(["case=sh1d_coupled"]).case)
+    dm = PointsDataModule(scene, 500, 100, 50, seed=seed, resample_every=resample_every, **kw)
+    dm.setup("fit")
+    return scene, dm
+
+
+def test_points_lie_in_the_domain_and_on_ic_and_bc():
+    scene, dm = make()
+    p = dm.points
+    assert p.collocation.shape == (500, 2)
+    assert p.collocation[:, 0].min() >= scene.x_min and p.collocation[:, 0].max() <= scene.x_max
+    assert p.collocation[:, 1].min() >= 0 and p.collocation[:, 1].max() <= scene.t_max
+    assert (p.ic[:, 1] == 0).all()
+    torch.testing.assert_close(p.ic_h, (1 - p.ic[:, 0] ** 2).clamp_min(0))
+    assert set(p.bc[:, 0].tolist()) == {scene.x_min, scene.x_max}
+
+
+def test_resampling_changes_points_and_keeps_the_seeds_sequence():
+    _, a = make(seed=3)
+    _, b = make(seed=3)
+    _, c = make(seed=4)
+    first = a.points.collocation.clone()
+    assert not a.maybe_resample(5)
+    assert a.maybe_resample(10) and b.maybe_resample(10)
+    assert not torch.equal(first, a.points.collocation)
+    torch.testing.assert_close(a.points.collocation, b.points.collocation)
+    assert not torch.equal(a.points.collocation, c.points.collocation)
+
+
+def test_state_dict_round_trip_continues_the_sequence():
+    _, a = make(seed=5)
+    a.maybe_resample(10)
+    state = a.state_dict()
+    a.maybe_resample(20)
+    expected = a.points.collocation.clone()
+    _, b = make(seed=99)
+    b.load_state_dict(state)
+    b.maybe_resample(20)
+    torch.testing.assert_close(b.points.collocation, expected)
+
+
+def test_beta_times_concentrate_early():
+    scene, dm = make(time_distribution="beta", beta_a=1.0, beta_b=3.0)
+    t = dm.points.collocation[:, 1] / scene.t_max
+    assert abs(float(t.mean()) - 0.25) < 0.03  # Beta(1, 3) has mean 1/4

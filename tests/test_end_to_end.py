@@ -1,0 +1,87 @@
+"""Tiny training runs: the loss falls, every output exists and parses, max_time and resume behave."""
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from avalanche_pinn.config import ConfigError
+from avalanche_pinn.pipeline import train
+from conftest import compose
+
+
+@pytest.mark.parametrize("case", ["sh1d_coupled", "sh1d_decoupled_h", "sh1d_decoupled_u"])
+def test_tiny_run_writes_every_output(case, tmp_path, tiny_overrides):
+    metrics = train(compose([f"case={case}", *tiny_overrides]), tmp_path)
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    assert on_disk == json.loads(json.dumps(metrics))
+    assert on_disk["status"] == "ok" and on_disk["case"] == case and on_disk["epochs"] == 60
+    for key in ("wall_time_s", "train_time_s"):
+        assert on_disk[key] > 0
+    if case != "sh1d_decoupled_u":
+        assert np.isfinite(on_disk["rmse_h_mean"])
+    if case != "sh1d_decoupled_h":
+        assert np.isfinite(on_disk["rmse_u_mean"]) and np.isfinite(on_disk["rmse_u_wet_mean"])
+    fields = np.load(tmp_path / "fields.npz")
+    assert fields["x"].shape == (101,) and fields["t"].shape == (21,)
+    for k in ("h", "u", "h_exact", "u_exact"):
+        assert fields[k].shape == (21, 101) and np.isfinite(fields[k]).all()
+    history = pd.read_csv(tmp_path / "loss_history.csv")
+    assert history["loss"].iloc[-1] < history["loss"].iloc[0]
+    for name in ("rmse_vs_time.png", "loss_history.png", "weight_histogram.png"):
+        assert (tmp_path / "figures" / name).stat().st_size > 1000
+    assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
+    assert json.loads((tmp_path / "run_info.json").read_text())["packages"]["torch"]
+
+
+def test_only_the_terms_a_scene_needs_are_built(tmp_path, tiny_overrides):
+    train(compose(["case=sh1d_decoupled_u", *tiny_overrides]), tmp_path)
+    columns = set(pd.read_csv(tmp_path / "loss_history.csv").columns)
+    assert {"loss_pde", "loss_ic"} <= columns and "loss_bc" not in columns and "loss_data" not in columns
+
+
+def test_max_time_stops_cleanly_and_still_writes_outputs(tmp_path, tiny_overrides):
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=100000", "trainer.max_time=00:00:00:03"])
+    metrics = train(cfg, tmp_path)
+    assert metrics["status"] == "ok" and metrics["stopped_by_max_time"]
+    assert 0 < metrics["epochs"] < 100000
+    assert (tmp_path / "fields.npz").is_file()
+
+
+def test_adam_then_lbfgs_switches_and_keeps_improving(tmp_path, tiny_overrides):
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=40", "optim.lbfgs_steps=30"])
+    metrics = train(cfg, tmp_path)
+    history = pd.read_csv(tmp_path / "loss_history.csv")
+    assert metrics["epochs"] == 70
+    assert set(history["stage"]) == {"adam", "lbfgs"}
+    adam_end = history.loc[history.stage == "adam", "loss"].iloc[-1]
+    assert history.loc[history.stage == "lbfgs", "loss"].iloc[-1] < adam_end
+    state = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)
+    assert len(state["optimizer_states"]) == 2 and state["optimizer_states"][1]["state"]
+
+
+def test_resume_continues_the_step_count_and_matches_an_uninterrupted_run(tmp_path, tiny_overrides):
+    base = ["case=sh1d_coupled", *tiny_overrides, "data.resample_every=20", "optim.lbfgs_steps=20"]
+    full = train(compose(base), tmp_path / "full")
+    # Train 30 steps into a run dir, then resume it to the full budget from its checkpoint.
+    part_dir = tmp_path / "part"
+    train(compose([*base, "trainer.epochs=30", "optim.lbfgs_steps=0"]), part_dir)
+    resumed = train(compose([*base, "ckpt_path=last"]), part_dir)
+    assert resumed["epochs"] == full["epochs"] == 80
+    for key in ("rmse_h_mean", "rmse_u_mean"):
+        assert resumed[key] == pytest.approx(full[key], rel=1e-6, abs=1e-9)
+
+
+def test_init_from_checkpoint_of_another_architecture_names_the_shapes(tmp_path, tiny_overrides):
+    train(compose(["case=sh1d_coupled", *tiny_overrides]), tmp_path / "a")
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "model.width=8", f"init_from={tmp_path / 'a' / 'checkpoints' / 'last.ckpt'}"])
+    with pytest.raises(ConfigError, match=r"does not fit.*checkpoint \(16, 2\) vs model \(8, 2\)"):
+        train(cfg, tmp_path / "b")
+
+
+def test_init_from_same_architecture_starts_from_those_weights(tmp_path, tiny_overrides):
+    first = train(compose(["case=sh1d_coupled", *tiny_overrides]), tmp_path / "a")
+    ckpt = tmp_path / "a" / "checkpoints" / "last.ckpt"
+    second = train(compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=1", f"init_from={ckpt}"]), tmp_path / "b")
+    assert second["rmse_h_mean"] == pytest.approx(first["rmse_h_mean"], rel=0.2)
