@@ -39,7 +39,7 @@ def sample_observations(result, points, t: float | None = None) -> dict:
 def observations_csv_text(obs: dict) -> str:
     lines = ["x,y,t,h"]
     for x, y, t, h in zip(obs["x"], obs["y"], obs["t"], obs["h"]):
-        lines.append(f"{x!r},{y!r},{t!r},{h!r}")
+        lines.append(",".join(repr(float(v)) for v in (x, y, t, h)))
     return "\n".join(lines) + "\n"
 
 

@@ -67,7 +67,13 @@ def _stage(h, hu, dt, dx, kp, sin_z, fric, downslope, order, limiter, h_dry):
         mag = np.abs(hu_new)
         moving = mag > lim
         hu_new = np.where(moving, hu_new - np.sign(hu_new) * lim, 0.0)
-        held = ~moving
+        # Coulomb yield test for a resting cell between resting neighbours (see solver2d): held if the
+        # non-conservative driving force sin(zeta) - eps cos(zeta) h_x is below the friction limit
+        calm = (rest[2:-2] & rest[1:-3]) & rest[3:-1]
+        drive = sin_z - kp * (h[3:-1] - h[1:-3]) / (2 * dx)
+        held_rest = calm & (np.abs(drive) <= fric)
+        held = ~moving | held_rest
+        hu_new = np.where(held_rest, 0.0, hu_new)
     hu_new = np.where(h_new <= h_dry, 0.0, hu_new)
     return h_new, hu_new, Fh[-1] - Fh[0], held
 
