@@ -19,3 +19,4 @@ max_steps: 2000000
 cache: true            # reuse a result with the same content hash (scene + these settings)
 cache_dir: null        # null: $AVALANCHE_PINN_CACHE, else <repo>/.cache/reference
 progress: true         # print the simulated time every ~2 s of wall time
+threads: 1             # 2: run the x and y flux sweeps in two threads (numpy releases the GIL; helps on idle cores)

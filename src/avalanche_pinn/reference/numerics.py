@@ -21,10 +21,13 @@ def limited_slope(a: np.ndarray, axis: int, limiter: str) -> np.ndarray:
     hi[axis] = slice(2, n)
     dl = a[tuple(mid)] - a[tuple(lo)]
     dr = a[tuple(hi)] - a[tuple(mid)]
-    same = dl * dr > 0.0
     if limiter == "minmod":
-        s = np.where(np.abs(dl) < np.abs(dr), dl, dr)
-    elif limiter == "vanleer":
+        # minmod(a, b) = max(min(a, b), 0) + min(max(a, b), 0): one term is always 0, so this is exact and odd
+        s = np.maximum(np.minimum(dl, dr), 0.0)
+        s += np.minimum(np.maximum(dl, dr), 0.0)
+        return s
+    same = dl * dr > 0.0
+    if limiter == "vanleer":
         denom = np.where(same, dl + dr, 1.0)
         s = 2.0 * dl * dr / denom
     elif limiter == "mc":
@@ -66,20 +69,40 @@ def hll(hL, unL, utL, kL, hR, unR, utR, kR, gz):
     Flux components: (h un, h un^2 + k gz h^2 / 2, h un ut). Wave speeds (Einfeldt/Davis bounds) with c = sqrt(k gz h),
     clipped to include 0 so the same formula upwinds supersonic faces. Returns (F_h, F_n, F_t) and the speeds.
     """
-    cL = np.sqrt(kL * gz * hL)
-    cR = np.sqrt(kR * gz * hR)
-    sL = np.minimum(np.minimum(unL - cL, unR - cR), 0.0)
-    sR = np.maximum(np.maximum(unL + cL, unR + cR), 0.0)
-    denom = sR - sL
-    denom = np.where(denom > 0.0, denom, 1.0)
+    ghL = (kL * gz) * hL
+    ghR = (kR * gz) * hR
+    cL = np.sqrt(ghL)
+    cR = np.sqrt(ghR)
+    sL = np.minimum(unL - cL, unR - cR)
+    np.minimum(sL, 0.0, out=sL)
+    sR = np.maximum(unL + cL, unR + cR)
+    np.maximum(sR, 0.0, out=sR)
+    inv = sR - sL
+    np.maximum(inv, 1e-300, out=inv)  # 0 only where both states are dry and at rest (all fluxes are 0 there)
+    np.divide(1.0, inv, out=inv)
     qL = hL * unL
     qR = hR * unR
-    fnL = qL * unL + 0.5 * kL * gz * hL * hL
-    fnR = qR * unR + 0.5 * kR * gz * hR * hR
+    mtL = hL * utL
+    mtR = hR * utR
+    ghL *= hL
+    ghR *= hR
+    fnL = qL * unL
+    fnL += 0.5 * ghL
+    fnR = qR * unR
+    fnR += 0.5 * ghR
     ssr = sL * sR
-    Fh = ((sR * qL - sL * qR) + ssr * (hR - hL)) / denom
-    Fn = ((sR * fnL - sL * fnR) + ssr * (qR - qL)) / denom
-    Ft = ((sR * (qL * utL) - sL * (qR * utR)) + ssr * (hR * utR - hL * utL)) / denom
+    Fh = sR * qL
+    Fh -= sL * qR
+    Fh += ssr * (hR - hL)
+    Fh *= inv
+    Fn = sR * fnL
+    Fn -= sL * fnR
+    Fn += ssr * (qR - qL)
+    Fn *= inv
+    Ft = sR * (mtL * unL)
+    Ft -= sL * (mtR * unR)
+    Ft += ssr * (mtR - mtL)
+    Ft *= inv
     return Fh, Fn, Ft
 
 

@@ -11,7 +11,7 @@ STOPPING = ("clamp", "none")
 RIEMANN = ("hll",)
 
 # Settings that change only how a result is obtained/shown, not the result: left out of the content hash.
-NOT_HASHED = ("cache", "cache_dir", "progress", "wet_box")
+NOT_HASHED = ("cache", "cache_dir", "progress", "wet_box", "threads")
 
 
 @dataclass(frozen=True)
@@ -32,6 +32,7 @@ class ReferenceSettings:
     diag_dt: float = 0.01  # spacing of the diagnostics rows (scene time units)
     supersample: int = 8  # sub-samples per cell side for the cell-averaged initial condition
     max_steps: int = 2_000_000
+    threads: int = 1  # 2: the x and y flux sweeps run in two threads (helps only on idle cores)
     cache: bool = True
     cache_dir: Optional[str] = None  # None: $AVALANCHE_PINN_CACHE or <repo>/.cache/reference
     progress: bool = True
@@ -56,7 +57,7 @@ class ReferenceSettings:
         for key in ("dx", "dx_1d", "cfl", "sign_dead_zone", "h_dry", "diag_dt"):
             if key in values and values[key] is not None:
                 values[key] = float(values[key])
-        for key in ("order", "n_snapshots", "supersample", "max_steps"):
+        for key in ("order", "n_snapshots", "supersample", "max_steps", "threads"):
             if key in values and values[key] is not None:
                 values[key] = int(values[key])
         s = cls(**values)
@@ -90,6 +91,8 @@ class ReferenceSettings:
             raise ValueError(f"reference.n_snapshots must be >= 2, got {self.n_snapshots}")
         if not (self.diag_dt > 0):
             raise ValueError(f"reference.diag_dt must be > 0, got {self.diag_dt}")
+        if self.threads < 1:
+            raise ValueError(f"reference.threads must be >= 1, got {self.threads}")
         if self.supersample < 1:
             raise ValueError(f"reference.supersample must be >= 1, got {self.supersample}")
 

@@ -128,7 +128,7 @@ def _fill_ghosts(a: np.ndarray, at_lo_x: bool, at_hi_x: bool, at_lo_y: bool, at_
         a[:, -2] = a[:, -3]
 
 
-def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: str):
+def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: str, pool=None):
     """One forward-Euler stage on a padded box (2 ghost layers). Returns interior (h, hu, hv) and the net
     mass flux out of the box (m^2/s * m summed over its boundary faces, i.e. m^3/s)."""
     u, v = _velocities(h, hu, hv, ph.h_dry)
@@ -144,37 +144,47 @@ def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: st
         k = np.where(sg > 0, ph.k_act, np.where(sg < 0, ph.k_pass, ph.k_zero))
         k = np.where(h > 0, k, 1.0)
 
-    # ---- x faces (interior rows only) ----
-    hx, ux, vx = h[:, 2:-2], u[:, 2:-2], v[:, 2:-2]
-    hL, hR = faces(hx, 0, order, limiter)
-    uL, uR = faces(ux, 0, order, limiter)
-    vL, vR = faces(vx, 0, order, limiter)
-    if k is None:
-        kL = kR = 1.0
-    else:
-        kx = k[:, 2:-2]
-        kL, kR = kx[1:-2], kx[2:-1]
-    Fh, Fu, Fv = hll(hL, uL, vL, kL, hR, uR, vR, kR, ph.gz)
-    rx = rest[:, 2:-2]
-    rest_x = rx[1:-2] & rx[2:-1]
-    if ph.stopping == "clamp":
-        Fh = np.where(rest_x, 0.0, Fh)
+    clamp = ph.stopping == "clamp"
 
-    # ---- y faces (interior columns only) ----
-    hy, uy, vy = h[2:-2, :], u[2:-2, :], v[2:-2, :]
-    hS, hN = faces(hy, 1, order, limiter)
-    vS, vN = faces(vy, 1, order, limiter)
-    uS, uN = faces(uy, 1, order, limiter)
-    if k is None:
-        kS = kN = 1.0
+    def sweep_x():
+        hx, ux, vx = h[:, 2:-2], u[:, 2:-2], v[:, 2:-2]
+        hL, hR = faces(hx, 0, order, limiter)
+        uL, uR = faces(ux, 0, order, limiter)
+        vL, vR = faces(vx, 0, order, limiter)
+        if k is None:
+            kL = kR = 1.0
+        else:
+            kx = k[:, 2:-2]
+            kL, kR = kx[1:-2], kx[2:-1]
+        Fh, Fu, Fv = hll(hL, uL, vL, kL, hR, uR, vR, kR, ph.gz)
+        if clamp:
+            rx = rest[:, 2:-2]
+            Fh[rx[1:-2] & rx[2:-1]] = 0.0
+        return Fh, Fu, Fv
+
+    def sweep_y():
+        hy, uy, vy = h[2:-2, :], u[2:-2, :], v[2:-2, :]
+        hS, hN = faces(hy, 1, order, limiter)
+        vS, vN = faces(vy, 1, order, limiter)
+        uS, uN = faces(uy, 1, order, limiter)
+        if k is None:
+            kS = kN = 1.0
+        else:
+            ky = k[2:-2, :]
+            kS, kN = ky[:, 1:-2], ky[:, 2:-1]
+        Gh, Gv, Gu = hll(hS, vS, uS, kS, hN, vN, uN, kN, ph.gz)
+        if clamp:
+            ry = rest[2:-2, :]
+            Gh[ry[:, 1:-2] & ry[:, 2:-1]] = 0.0
+        return Gh, Gu, Gv
+
+    if pool is not None:
+        fut = pool.submit(sweep_y)
+        Fh, Fu, Fv = sweep_x()
+        Gh, Gu, Gv = fut.result()
     else:
-        ky = k[2:-2, :]
-        kS, kN = ky[:, 1:-2], ky[:, 2:-1]
-    Gh, Gv, Gu = hll(hS, vS, uS, kS, hN, vN, uN, kN, ph.gz)
-    ry = rest[2:-2, :]
-    rest_y = ry[:, 1:-2] & ry[:, 2:-1]
-    if ph.stopping == "clamp":
-        Gh = np.where(rest_y, 0.0, Gh)
+        Fh, Fu, Fv = sweep_x()
+        Gh, Gu, Gv = sweep_y()
 
     hc = h[2:-2, 2:-2]
     # ---- positivity: draining-time scaling of each face flux by its donor cell's factor ----
@@ -342,6 +352,11 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
     last_print = t_wall0
     stationary = False
     margin = 2
+    pool = None
+    if s.threads > 1:
+        from concurrent.futures import ThreadPoolExecutor
+
+        pool = ThreadPoolExecutor(max_workers=1)  # the y sweep runs beside the x sweep (numpy releases the GIL)
     while True:
         # record everything due at the current time
         while k_snap < n_t and t_snap[k_snap] <= t + 1e-12:
@@ -386,7 +401,7 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
             dt = t_next - t
         at_rest_before = not (hu0b.any() or hv0b.any())
 
-        h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter)
+        h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter, pool)
         w_h = h0b.copy()
         w_hu = hu0b.copy()
         w_hv = hv0b.copy()
@@ -395,7 +410,7 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         w_hv[G:-G, G:-G] = hv1
         for a in (w_h, w_hu, w_hv):
             _fill_ghosts(a, *edges)
-        h2, hu2, hv2, b2, held2 = explicit_stage(w_h, w_hu, w_hv, dt, dx, dy, ph, s.order, s.limiter)
+        h2, hu2, hv2, b2, held2 = explicit_stage(w_h, w_hu, w_hv, dt, dx, dy, ph, s.order, s.limiter, pool)
         hn = 0.5 * (h0b[G:-G, G:-G] + h2)
         hun = 0.5 * (hu0b[G:-G, G:-G] + hu2)
         hvn = 0.5 * (hv0b[G:-G, G:-G] + hv2)
@@ -423,6 +438,8 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
                 log(f"reference: t = {t:.4f} / {scene.t_max} s, step {steps}, box {i1 - i0}x{j1 - j0} cells")
                 last_print = now
 
+    if pool is not None:
+        pool.shutdown()
     wall = _time.perf_counter() - t_wall0
     v_end = float(H.sum()) * dx * dy
     diag = {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
