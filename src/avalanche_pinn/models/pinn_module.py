@@ -81,7 +81,8 @@ class PINNModule(L.LightningModule):
         step = self.global_step
         if step < self.adam_steps:
             if dm.maybe_resample(step):
-                self.log("train/resampled", float(dm.resample_count), batch_size=1)
+                if self.logger is not None:
+                    self.logger.log_metrics({"train/resample_count": float(dm.resample_count)}, step=step)
             adam.zero_grad(set_to_none=True)
             terms = self.loss_terms(dm.points)
             loss = self.total_loss(terms)
@@ -120,10 +121,10 @@ class PINNModule(L.LightningModule):
         row.update({f"loss_{k}": float(v.detach()) for k, v in terms.items()})
         row["lr"] = adam.param_groups[0]["lr"]
         self.history.append(row)
-        self.log("train/loss", row["loss"], prog_bar=True, batch_size=1)
-        for k in terms:
-            self.log(f"train/loss_{k}", row[f"loss_{k}"], batch_size=1)
-        self.log("train/lr", row["lr"], batch_size=1)
+        # Straight to the logger: self.log would re-emit the last value at every step in between.
+        self.log("loss", row["loss"], prog_bar=True, logger=False, batch_size=1)
+        if self.logger is not None:
+            self.logger.log_metrics({f"train/{k}": v for k, v in row.items() if k not in ("step", "stage")}, step=step)
 
     def _check_finite(self, loss, terms) -> None:
         if not torch.isfinite(loss):
@@ -140,14 +141,16 @@ class PINNModule(L.LightningModule):
             return
         with torch.no_grad():
             scalars = self.evaluator(self.net)
-        for k, v in scalars.items():
-            self.log(f"val/{k}", float(v), batch_size=1)
+        if self.logger is not None:
+            self.logger.log_metrics({f"val/{k}": float(v) for k, v in scalars.items()}, step=self.global_step)
 
     def configure_optimizers(self):
         cfg = self.optim_cfg
         adam = torch.optim.Adam(self.net.parameters(), lr=float(cfg["lr"]))
         lbfgs = torch.optim.LBFGS(self.net.parameters(), lr=float(cfg.get("lbfgs_lr", 1.0)), max_iter=1,
-                                  history_size=int(cfg.get("lbfgs_history", 50)), line_search_fn="strong_wolfe",
+                                  # one iteration per Lightning step; the line search needs its own evaluations
+                                  # (torch's default max_eval = 1.25 * max_iter truncates to 1 and stalls)
+                                  max_eval=25, history_size=int(cfg.get("lbfgs_history", 50)), line_search_fn="strong_wolfe",
                                   tolerance_grad=0.0, tolerance_change=0.0)
         optimizers = [adam, lbfgs]
         if cfg.get("scheduler", "none") == "plateau":
