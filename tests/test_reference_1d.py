@@ -28,7 +28,7 @@ def scene(t_max=1.0, friction_direction="downslope", zeta=35.0, delta=30.0):
     )
 
 
-def l1_error(dx, limiter="mc", t_max=1.0):
+def l1_error(dx, limiter="mc", t_max=4.0):
     sc = scene(t_max)
     r = solve_1d(sc, ReferenceSettings.from_config(dict(dx_1d=dx, limiter=limiter, progress=False, n_snapshots=2)))
     he, _ = similarity_solution(r.x, r.t[-1], sc.zeta, sc.delta, sc.eps)
@@ -43,9 +43,9 @@ def test_converges_to_the_exact_similarity_solution():
         errs.append(e)
         assert abs(r.stats["volume_error_rel"]) < 1e-13 and r.h.min() >= 0.0
     orders = [math.log2(errs[i] / errs[i + 1]) for i in range(len(errs) - 1)]
-    print(f"\n1D L1(h) errors at dx={dxs}: {errs}; observed orders {orders}")
+    print(f"\n1D L1(h) errors at t=4 at dx={dxs}: {errs}; observed orders {orders}")
     assert errs[-1] < 1e-3
-    assert min(orders) > 1.6  # second order away from the fronts; the h ~ (1 - eta^2) edges cost a little
+    assert min(orders) > 1.8  # measured 2.10, 1.97 (MC limiter, t = 4, the scene's whole window)
 
 
 def test_velocity_converges_on_the_support():
