@@ -6,3 +6,9 @@ sweep:
   subdir: ${hydra.job.num}
 job:
   chdir: false
+# When a multirun ends (or aborts), collect every job's metrics.json + overrides into <sweep dir>/summary.csv and
+# draw the study figures (<sweep dir>/figures/). Same as `python -m avalanche_pinn.report <sweep dir>` afterwards.
+callbacks:
+  aggregate_sweep:
+    _target_: avalanche_pinn.report.AggregateSweep
+    figures: true

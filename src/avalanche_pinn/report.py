@@ -1,0 +1,592 @@
+"""Sweep aggregation: one table and the study figures from a finished (or aborted) Hydra multirun.
+
+    python -m avalanche_pinn.report multirun/<date>/<time> [--no-figures]
+
+reads every job folder of the sweep (``<job>/metrics.json`` and ``<job>/.hydra/overrides.yaml``) and writes, in the
+sweep folder:
+
+- ``summary.csv``: one row per job: ``job``, ``status`` (``ok`` | ``failed`` | ``missing``), ``reason``, one column
+  per override key (``model.width``, ``case``, ``seed``, ...), the ``study.*`` keys of the job's config (presets that
+  vary one hyperparameter at a time record ``study.axis``/``study.value``), then every metric of ``metrics.json``.
+  A job whose run failed keeps its row (``status: failed`` and the reason); a job folder without ``metrics.json``
+  (crash, config error, still running) and a job the sweep planned but never launched (an aborted basic-launcher
+  sweep) are rows with ``status: missing``. Nothing is dropped.
+- ``summary_by_setting.csv``: mean, std and count of each metric over seeds, per setting of the other swept keys.
+- ``figures/*.png``: ``sensitivity*.png`` (error mean +- std and wall time against each swept value, one row per
+  swept key: the layout of the paper's Appendix A), ``rmse_vs_N.png`` (when ``data.obs_per_profile`` is swept: the
+  minimum-data study), ``seed_spread.png`` and ``profiles_across_seeds.png`` (when seeds are swept: repeatability).
+
+:class:`AggregateSweep` is the Hydra callback (registered in ``conf/hydra/default.yaml``) that runs the same
+:func:`aggregate` when a multirun ends -- and also when it aborts (a job that calls ``sys.exit`` or raises stops
+Hydra's basic launcher before ``on_multirun_end``; an ``atexit`` hook then aggregates what exists).
+
+Heavy imports (pandas, matplotlib) happen inside the functions: Hydra instantiates the callback for every run.
+"""
+from __future__ import annotations
+
+import atexit
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Any
+
+from hydra.experimental.callback import Callback
+
+log = logging.getLogger(__name__)
+
+SUMMARY = "summary.csv"
+BY_SETTING = "summary_by_setting.csv"
+FIGURES = "figures"
+SEED_KEY = "seed"
+N_KEY = "data.obs_per_profile"
+# metrics drawn as errors (whichever a sweep's jobs report) and as cost
+ERROR_METRICS = ("rmse_h_mean", "rmse_u_mean", "rmse_h_global_m", "iou_mean")
+TIME_METRIC = "wall_time_s"
+# bookkeeping columns: never "swept keys"
+META_COLUMNS = ("job", "status", "reason", "job_dir")
+
+
+# ---------------------------------------------------------------------------------------------------- collecting
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"model.width=16"`` -> ``("model.width", 16)``; ``"+experiment/hp_1d=lr"`` -> ``("experiment/hp_1d", "lr")``."""
+    try:
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        override = OverridesParser.create().parse_override(text)
+        key = override.key_or_group + (f"@{override.package}" if override.package else "")
+        value = override.value()
+        if override.is_delete():
+            value = None
+        return key, value if isinstance(value, (int, float, str, bool, type(None))) else str(override.get_value_element_as_str())
+    except Exception:  # noqa: BLE001 -- unusual syntax: keep the raw text rather than lose the job
+        key, _, value = text.partition("=")
+        return key.lstrip("+~"), value
+
+
+def _read_yaml_list(path: Path) -> list[str]:
+    from omegaconf import OmegaConf
+
+    try:
+        return [str(x) for x in OmegaConf.to_container(OmegaConf.load(path))]
+    except Exception:  # noqa: BLE001
+        return []
+
+
+def _job_sort_key(path: Path):
+    return (0, int(path.name), "") if path.name.isdigit() else (1, 0, path.name)
+
+
+def job_dirs(sweep_dir: Path) -> list[Path]:
+    """The sweep's job folders: children holding a Hydra job record or a metrics.json."""
+    found = [p for p in Path(sweep_dir).iterdir()
+             if p.is_dir() and ((p / ".hydra" / "overrides.yaml").is_file() or (p / "metrics.json").is_file())]
+    return sorted(found, key=_job_sort_key)
+
+
+def planned_jobs(sweep_dir: Path) -> list[list[str]] | int | None:
+    """What the sweep meant to run, from ``multirun.yaml``: the override lists of a basic-sweeper grid (job number =
+    index), a trial count for other sweepers (optuna's ``n_trials``), or None when it cannot be told."""
+    from omegaconf import OmegaConf
+
+    path = Path(sweep_dir) / "multirun.yaml"
+    if not path.is_file():
+        return None
+    try:
+        cfg = OmegaConf.load(path)
+        sweeper = cfg.hydra.sweeper
+        target = str(sweeper.get("_target_", ""))
+        if not target.endswith("BasicSweeper"):
+            n = sweeper.get("n_trials")
+            return int(n) if n is not None else None
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        params = sweeper.get("params") or {}
+        texts = [f"{k}={v}" for k, v in params.items()]
+        texts += [str(x) for x in cfg.hydra.overrides.task]
+        batches = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(texts), None)
+        return [job for batch in batches for job in batch]
+    except Exception as err:  # noqa: BLE001 -- a glob sweep or an unresolvable value: unknown, not fatal
+        log.debug("cannot expand the planned jobs of %s: %s", sweep_dir, err)
+        return None
+
+
+def _study_keys(job_dir: Path) -> dict[str, Any]:
+    """The resolved ``study`` node of a job's config (presets record the varied axis and its value there)."""
+    from omegaconf import OmegaConf
+
+    path = job_dir / ".hydra" / "config.yaml"
+    if not path.is_file():
+        return {}
+    try:
+        cfg = OmegaConf.load(path)
+        node = OmegaConf.select(cfg, "study")
+        if node is None:
+            return {}
+        study = OmegaConf.to_container(node, resolve=True)
+        return {f"study.{k}": v for k, v in study.items() if not isinstance(v, (dict, list))}
+    except Exception:  # noqa: BLE001
+        return {}
+
+
+def _row_from_overrides(overrides: list[str]) -> dict[str, Any]:
+    return dict(parse_override(o) for o in overrides)
+
+
+def collect(sweep_dir: str | Path):
+    """One pandas row per job (planned, started or finished): see the module docstring for the columns."""
+    import pandas as pd
+
+    sweep_dir = Path(sweep_dir)
+    if not sweep_dir.is_dir():
+        raise FileNotFoundError(f"{sweep_dir}: no such sweep folder")
+    rows = []
+    seen = set()
+    for job_dir in job_dirs(sweep_dir):
+        seen.add(job_dir.name)
+        row = {"job": job_dir.name, "job_dir": job_dir.name}
+        row.update(_row_from_overrides(_read_yaml_list(job_dir / ".hydra" / "overrides.yaml")))
+        row.update(_study_keys(job_dir))
+        metrics_path = job_dir / "metrics.json"
+        if metrics_path.is_file():
+            try:
+                metrics = json.loads(metrics_path.read_text())
+            except (OSError, ValueError) as err:
+                metrics = {"status": "failed", "reason": f"unreadable metrics.json: {err}"}
+            status = metrics.pop("status", "failed")
+            reason = metrics.pop("reason", None)
+            row.update({"status": "ok" if status == "ok" else "failed", "reason": reason})
+            row.update({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))})
+        else:
+            row.update({"status": "missing",
+                        "reason": "no metrics.json (the job crashed, had a config error, or is still running)"})
+        rows.append(row)
+    planned = planned_jobs(sweep_dir)
+    if isinstance(planned, list):
+        for num, overrides in enumerate(planned):
+            if str(num) not in seen:
+                rows.append({"job": str(num), "job_dir": None, **_row_from_overrides(overrides), "status": "missing",
+                             "reason": "planned but never launched (the sweep stopped early)"})
+    elif isinstance(planned, int):
+        for num in range(planned):
+            if str(num) not in seen:
+                rows.append({"job": str(num), "job_dir": None, "status": "missing",
+                             "reason": "planned trial never launched (the sweep stopped early)"})
+    frame = pd.DataFrame(rows)
+    if frame.empty:
+        return pd.DataFrame(columns=list(META_COLUMNS))
+    frame = frame.sort_values("job", key=lambda s: s.map(lambda j: _job_sort_key(Path(str(j)))), kind="stable")
+    first = [c for c in ("job", "status", "reason") if c in frame]
+    rest = [c for c in frame.columns if c not in first and c != "job_dir"]
+    return frame[first + rest + ["job_dir"]].reset_index(drop=True)
+
+
+# ------------------------------------------------------------------------------------------------------ grouping
+def override_columns(frame) -> list[str]:
+    """Columns that came from overrides or study keys (not metrics): the keys a sweep can vary."""
+    metric_like = {"case", "epochs", "wall_time_s", "train_time_s"}
+    cols = []
+    for c in frame.columns:
+        if c in META_COLUMNS or c in metric_like:
+            continue
+        if "." in c or "/" in c or c == SEED_KEY or c in ("case", "init_from", "ckpt_path", "objective", "scale"):
+            cols.append(c)
+    return cols
+
+
+def swept_keys(frame) -> list[str]:
+    """Override columns with more than one distinct value across the sweep's jobs."""
+    out = []
+    for c in override_columns(frame):
+        values = frame[c].dropna().astype(str).unique()
+        if len(values) > 1:
+            out.append(c)
+    # the override key "case" and the metric "case" share a name; the override wins
+    if "case" in frame and "case" not in out and frame["case"].dropna().astype(str).nunique() > 1:
+        out.append("case")
+    return out
+
+
+def setting_keys(frame) -> list[str]:
+    """Swept keys that define a setting (seeds are repeats of one setting)."""
+    return [k for k in swept_keys(frame) if k != SEED_KEY]
+
+
+def metric_columns(frame) -> list[str]:
+    import pandas as pd
+
+    skip = set(override_columns(frame)) | set(META_COLUMNS)
+    return [c for c in frame.columns if c not in skip and pd.api.types.is_numeric_dtype(frame[c])
+            and not pd.api.types.is_bool_dtype(frame[c])]
+
+
+def by_setting(frame):
+    """Mean / std / count of every metric over the ok jobs of each setting (seeds grouped)."""
+    import pandas as pd
+
+    ok = frame[frame["status"] == "ok"]
+    metrics = metric_columns(frame)
+    keys = setting_keys(frame)
+    if ok.empty or not metrics:
+        return pd.DataFrame()
+    if not keys:
+        stats = ok[metrics].agg(["mean", "std", "count"]).T.reset_index().rename(columns={"index": "metric"})
+        return stats
+    grouped = ok.groupby([ok[k].astype(str) for k in keys], dropna=False, sort=False)[metrics]
+    table = grouped.agg(["mean", "std", "count"])
+    table.columns = [f"{m}_{s}" for m, s in table.columns]
+    return table.reset_index()
+
+
+# ------------------------------------------------------------------------------------------------------- figures
+def _numeric(values) -> bool:
+    import pandas as pd
+
+    return pd.to_numeric(pd.Series(values), errors="coerce").notna().all()
+
+
+def _x_values(series):
+    import pandas as pd
+
+    return pd.to_numeric(series, errors="coerce") if _numeric(series.dropna()) else series.astype(str)
+
+
+def _errors_present(frame) -> list[str]:
+    import numpy as np
+
+    out = []
+    for m in ERROR_METRICS:
+        if m in frame and np.isfinite(frame[m].astype(float)).any():
+            out.append(m)
+    return out
+
+
+def _mean_std(sub, x_col: str, metric: str):
+    import pandas as pd
+
+    data = pd.DataFrame({"x": _x_values(sub[x_col]), "y": pd.to_numeric(sub[metric], errors="coerce")}).dropna()
+    if data.empty:
+        return None
+    g = data.groupby("x", sort=True)["y"]
+    return g.mean().index.to_numpy(), g.mean().to_numpy(), g.std(ddof=1).fillna(0.0).to_numpy(), data
+
+
+def _axis_scale(ax, xs) -> None:
+    import numpy as np
+
+    try:
+        xs = np.asarray(xs, dtype=float)
+    except (TypeError, ValueError):
+        return
+    if len(xs) and (xs > 0).all() and xs.max() / xs.min() >= 20:
+        ax.set_xscale("log")
+
+
+def sensitivity_axes(frame) -> list[tuple[str, str, Any]]:
+    """(axis name, x column, row mask) per figure row: a one-at-a-time study (``study.axis``) gives one row per axis
+    with its own jobs; a grid gives one row per swept key."""
+    if "study.axis" in frame and "study.value" in frame and frame["study.axis"].notna().any():
+        return [(str(a), "study.value", frame["study.axis"] == a) for a in frame["study.axis"].dropna().unique()]
+    keys = [k for k in setting_keys(frame) if k != "case" and not k.startswith("study.")]
+    return [(k, k, frame[k].notna()) for k in keys]
+
+
+def figure_sensitivity(frame, title: str = ""):
+    """Rows: swept keys; columns: error metrics (mean +- std over seeds) and wall time. Lines: the other swept keys'
+    settings (e.g. the case)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    ok = frame[frame["status"] == "ok"]
+    axes_spec = sensitivity_axes(ok)
+    errors = _errors_present(ok)
+    if not axes_spec or not errors:
+        return None
+    ncol = 1 + (TIME_METRIC in ok)
+    fig, axs = plt.subplots(len(axes_spec), ncol, figsize=(5.2 * ncol, 2.8 * len(axes_spec)), squeeze=False)
+    markers = "osD^v<>"
+    for r, (name, x_col, mask) in enumerate(axes_spec):
+        sub = ok[mask]
+        others = [k for k in setting_keys(ok) if k not in (x_col, name) and not k.startswith("study.")
+                  and sub[k].astype(str).nunique() > 1 and "study" not in k]
+        groups = list(sub.groupby([sub[k].astype(str) for k in others], sort=True)) if others else [("", sub)]
+        for label, part in groups:
+            label = label if isinstance(label, str) else ", ".join(map(str, label))
+            for i, metric in enumerate(errors):
+                stats = _mean_std(part, x_col, metric)
+                if stats is None:
+                    continue
+                xs, mean, std, _ = stats
+                axs[r, 0].errorbar(xs, mean, yerr=std, marker=markers[i % len(markers)], capsize=3,
+                                   label=f"{metric} {label}".strip())
+                _axis_scale(axs[r, 0], xs)
+            if ncol == 2:
+                stats = _mean_std(part, x_col, TIME_METRIC)
+                if stats is not None:
+                    xs, mean, std, _ = stats
+                    axs[r, 1].errorbar(xs, mean, yerr=std, marker="o", capsize=3, label=label or None)
+                    _axis_scale(axs[r, 1], xs)
+        axs[r, 0].set_xlabel(name)
+        axs[r, 0].set_ylabel("error (mean ± std)")
+        axs[r, 0].legend(fontsize=7)
+        if ncol == 2:
+            axs[r, 1].set_xlabel(name)
+            axs[r, 1].set_ylabel("wall time (s)")
+            if any(h.get_label() and not h.get_label().startswith("_") for h in axs[r, 1].get_lines()):
+                axs[r, 1].legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
+def figure_rmse_vs_n(frame):
+    """Minimum-data study: error against N points per profile (2N in total), every seed and mean +- std."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    ok = frame[frame["status"] == "ok"]
+    errors = _errors_present(ok)
+    if N_KEY not in ok or not errors:
+        return None
+    fig, axs = plt.subplots(1, len(errors), figsize=(5 * len(errors), 3.6), squeeze=False)
+    for ax, metric in zip(axs[0], errors):
+        stats = _mean_std(ok, N_KEY, metric)
+        if stats is None:
+            continue
+        xs, mean, std, data = stats
+        ax.scatter(data["x"], data["y"], s=12, alpha=0.5, color="grey", label="runs")
+        ax.errorbar(xs, mean, yerr=std, marker="o", capsize=3, label="mean ± std over seeds")
+        ax.set_xlabel("N points per profile (2N in total)")
+        ax.set_ylabel(metric)
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def figure_seed_spread(frame):
+    """Repeatability: each metric's value per seed (dots) and mean +- std, per setting of the other swept keys."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    ok = frame[frame["status"] == "ok"]
+    metrics = _errors_present(ok) + ([TIME_METRIC] if TIME_METRIC in ok else [])
+    if SEED_KEY not in ok or ok[SEED_KEY].nunique() < 2 or not metrics:
+        return None
+    keys = setting_keys(ok)
+    labels = ok[keys].astype(str).agg(", ".join, axis=1) if keys else np.array(["all"] * len(ok))
+    settings = list(dict.fromkeys(labels))
+    fig, axs = plt.subplots(1, len(metrics), figsize=(max(3.2, 0.6 * len(settings) + 2) * len(metrics) / 1.4, 3.6),
+                            squeeze=False)
+    for ax, metric in zip(axs[0], metrics):
+        values = ok[metric].astype(float).to_numpy()
+        for i, s in enumerate(settings):
+            v = values[np.asarray(labels) == s]
+            v = v[np.isfinite(v)]
+            if not len(v):
+                continue
+            ax.scatter(np.full(len(v), i), v, s=16, alpha=0.7)
+            ax.errorbar([i + 0.15], [v.mean()], yerr=[v.std(ddof=1) if len(v) > 1 else 0], marker="_", ms=14,
+                        capsize=4, color="k")
+        ax.set_xlim(-0.5, len(settings) - 0.5)
+        ax.set_xticks(range(len(settings)), settings, rotation=30 if len(settings) > 1 else 0, fontsize=7, ha="right")
+        ax.set_ylabel(metric)
+        ax.set_title(f"spread over {ok[SEED_KEY].nunique()} seeds", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _profile_times(t, n: int = 4):
+    import numpy as np
+
+    return sorted({int(i) for i in np.linspace(0, len(t) - 1, n).round()})
+
+
+def figure_profiles_across_seeds(frame, sweep_dir: Path):
+    """Repeatability: the runs' h profiles overlaid at a few times (1D: h(x); 2D: centreline y = 0 and cross-slope
+    x = 0), with the exact (1D) or reference (2D, ``reference.npz``) solution dashed. Only for a sweep whose jobs
+    differ by seed alone."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    ok = frame[(frame["status"] == "ok") & frame["job_dir"].notna()]
+    if SEED_KEY not in ok or ok[SEED_KEY].nunique() < 2 or setting_keys(ok):
+        return None
+    runs = []
+    for _, row in ok.iterrows():
+        path = Path(sweep_dir) / str(row["job_dir"]) / "fields.npz"
+        if path.is_file():
+            with np.load(path) as f:
+                runs.append((row[SEED_KEY], {k: f[k] for k in f.files}, path.parent))
+    if len(runs) < 2 or "h" not in runs[0][1]:
+        return None
+    first = runs[0][1]
+    t = first["t"]
+    times = _profile_times(t)
+    two_d = first["h"].ndim == 3
+    nrow = 2 if two_d else 1
+    fig, axs = plt.subplots(nrow, len(times), figsize=(3.3 * len(times), 2.8 * nrow), squeeze=False)
+    for seed, f, job in runs:
+        for c, it in enumerate(times):
+            if two_d:
+                iy = int(np.abs(f["y"]).argmin())
+                ix = int(np.abs(f["x"]).argmin())
+                axs[0, c].plot(f["x"], f["h"][it, :, iy], lw=1, label=f"seed {seed}")
+                axs[1, c].plot(f["y"], f["h"][it, ix, :], lw=1, label=f"seed {seed}")
+            else:
+                axs[0, c].plot(f["x"], f["h"][it], lw=1, label=f"seed {seed}")
+    ref = None
+    if two_d:
+        ref_path = runs[0][2] / "reference.npz"
+        if ref_path.is_file():
+            with np.load(ref_path) as r:
+                ref = {k: r[k] for k in r.files}
+    for c, it in enumerate(times):
+        if two_d and ref is not None and ref["h"].ndim == 3:
+            jt = int(np.abs(ref["t"] - t[it]).argmin())
+            axs[0, c].plot(ref["x"], ref["h"][jt, :, int(np.abs(ref["y"]).argmin())], "r--", lw=1, label="reference")
+            axs[1, c].plot(ref["y"], ref["h"][jt, int(np.abs(ref["x"]).argmin()), :], "r--", lw=1, label="reference")
+        elif not two_d and "h_exact" in first:
+            axs[0, c].plot(first["x"], first["h_exact"][it], "r--", lw=1, label="exact")
+        axs[0, c].set_title(f"t = {t[it]:.3g}", fontsize=9)
+        axs[0, c].set_xlabel("x (centreline)" if two_d else "x")
+        if two_d:
+            axs[1, c].set_xlabel("y (cross-slope)")
+    axs[0, 0].set_ylabel("h")
+    axs[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def draw_figures(frame, sweep_dir: str | Path) -> list[Path]:
+    """Every study figure the sweep's table supports, as PNG under ``<sweep dir>/figures``; returns their paths."""
+    from .evaluation import figures as figs
+    from . import io
+
+    sweep_dir = Path(sweep_dir)
+    out = []
+    if frame.empty or not (frame["status"] == "ok").any():
+        return out
+    fig_dir = sweep_dir / FIGURES
+    candidates = []
+    ok = frame[frame["status"] == "ok"]
+    if "case" in swept_keys(ok) and sensitivity_axes(ok):
+        for case, part in ok.groupby(ok["case"].astype(str), sort=False):
+            candidates.append((f"sensitivity_{case}.png", lambda p=part, c=case: figure_sensitivity(p, c)))
+    else:
+        candidates.append(("sensitivity.png", lambda: figure_sensitivity(ok)))
+    if N_KEY in swept_keys(ok):
+        candidates.append(("rmse_vs_N.png", lambda: figure_rmse_vs_n(ok)))
+    candidates.append(("seed_spread.png", lambda: figure_seed_spread(ok)))
+    candidates.append(("profiles_across_seeds.png", lambda: figure_profiles_across_seeds(ok, sweep_dir)))
+    for name, make in candidates:
+        try:
+            fig = make()
+        except Exception as err:  # noqa: BLE001 -- one bad figure must not lose the table or the others
+            log.warning("figure %s failed: %s", name, err)
+            continue
+        if fig is not None:
+            out.append(io.save_figure(fig_dir / name, fig))
+            figs.close(fig)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------------- entry point
+def aggregate(sweep_dir: str | Path, figures: bool = True):
+    """Collect the sweep into ``summary.csv`` (+ ``summary_by_setting.csv``), draw the figures, log failed/missing
+    jobs. Returns the table."""
+    from . import io
+
+    sweep_dir = Path(sweep_dir)
+    frame = collect(sweep_dir)
+    io.write_csv(sweep_dir / SUMMARY, frame)
+    stats = by_setting(frame) if len(frame) else None
+    if stats is not None and len(stats):
+        io.write_csv(sweep_dir / BY_SETTING, stats)
+    bad = frame[frame["status"] != "ok"] if len(frame) else frame
+    n_ok = int((frame["status"] == "ok").sum()) if len(frame) else 0
+    log.info("sweep %s: %d job(s), %d ok, %d failed/missing -> %s", sweep_dir, len(frame), n_ok, len(bad),
+             sweep_dir / SUMMARY)
+    for _, row in bad.iterrows():
+        log.warning("job %s %s: %s", row["job"], row["status"], row.get("reason"))
+    if figures:
+        draw_figures(frame, sweep_dir)
+    return frame
+
+
+class AggregateSweep(Callback):
+    """Hydra callback: aggregate the sweep folder when the multirun ends, or when the process exits after an
+    aborted sweep (a job that exits or raises stops Hydra's basic launcher before ``on_multirun_end``)."""
+
+    def __init__(self, figures: bool = True) -> None:
+        self.figures = bool(figures)
+        self._sweep_dir: Path | None = None
+        self._done = False
+
+    def on_multirun_start(self, config, **kwargs) -> None:
+        self._sweep_dir = Path(str(config.hydra.sweep.dir))
+        self._done = False
+        atexit.register(self._at_exit)
+
+    def on_multirun_end(self, config, **kwargs) -> None:
+        self._sweep_dir = Path(str(config.hydra.sweep.dir))
+        self._run()
+
+    def _at_exit(self) -> None:
+        if not self._done and self._sweep_dir is not None and self._sweep_dir.is_dir():
+            print(f"sweep stopped before its end: aggregating what {self._sweep_dir} holds", file=sys.stderr)
+            self._run()
+
+    def _run(self) -> None:
+        self._done = True
+        try:
+            atexit.unregister(self._at_exit)
+            frame = aggregate(self._sweep_dir, figures=self.figures)
+            bad = frame[frame["status"] != "ok"] if len(frame) else frame
+            print(f"summary: {self._sweep_dir / SUMMARY} ({len(frame)} jobs, {len(bad)} failed or missing)",
+                  file=sys.stderr)
+        except Exception as err:  # noqa: BLE001 -- the sweep's results stay on disk; say why the summary is absent
+            log.error("aggregating %s failed: %s (rerun: python -m avalanche_pinn.report %s)",
+                      self._sweep_dir, err, self._sweep_dir)
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m avalanche_pinn.report", description=__doc__.split("\n")[0])
+    parser.add_argument("sweep_dir", help="a multirun folder, e.g. multirun/2026-01-31/12-00-00")
+    parser.add_argument("--no-figures", action="store_true", help="write the tables only")
+    args = parser.parse_args(argv)
+    sweep_dir = Path(args.sweep_dir)
+    if not sweep_dir.is_dir():
+        print(f"error: {sweep_dir}: no such sweep folder", file=sys.stderr)
+        return 2
+    frame = aggregate(sweep_dir, figures=not args.no_figures)
+    if frame.empty:
+        print(f"error: {sweep_dir}: no job folders (expected <job>/.hydra/overrides.yaml or <job>/metrics.json)",
+              file=sys.stderr)
+        return 1
+    n_ok = int((frame["status"] == "ok").sum())
+    print(f"{sweep_dir / SUMMARY}: {len(frame)} jobs, {n_ok} ok")
+    bad = frame[frame["status"] != "ok"]
+    if len(bad):
+        print(f"{len(bad)} failed or missing:")
+        for _, row in bad.iterrows():
+            print(f"  job {row['job']}: {row['status']}: {row.get('reason')}")
+    return 0
+
+
+if __name__ == "__main__":
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    sys.exit(main())
