@@ -293,6 +293,43 @@ def wet_bbox(h: np.ndarray, margin: int):
             min(cols[-1] + 1 + margin, ny))
 
 
+def active_bbox(H, HU, HV, G: int, margin: int, ph: Physics2D, dx: float, dy: float):
+    """Bounding box (interior indices, grown by `margin`) of the cells that move or may start moving: moving cells
+    and resting wet cells whose Coulomb yield test fails. Everything else is at rest, held by friction, and stays
+    exactly as it is (its faces carry no mass); None when no cell is active. Used with stopping='clamp'."""
+    Hi = H[G:-G, G:-G]
+    wb = wet_bbox(Hi, 0)
+    if wb is None:
+        return None
+    nx, ny = Hi.shape
+    i0, i1, j0, j1 = wb
+    sl = (slice(i0 + G - 1, i1 + G + 1), slice(j0 + G - 1, j1 + G + 1))
+    h = H[sl].copy()
+    if i0 == 0:
+        h[0] = h[1]
+    if i1 == nx:
+        h[-1] = h[-2]
+    if j0 == 0:
+        h[:, 0] = h[:, 1]
+    if j1 == ny:
+        h[:, -1] = h[:, -2]
+    hc = h[1:-1, 1:-1]
+    moving = (HU[sl][1:-1, 1:-1] != 0.0) | (HV[sl][1:-1, 1:-1] != 0.0)
+    k = 1.0 if ph.earth_pressure == "unity" else ph.k_zero
+    dhdx = (h[2:, 1:-1] - h[:-2, 1:-1]) / (2 * dx)
+    dhdy = (h[1:-1, 2:] - h[1:-1, :-2]) / (2 * dy)
+    drive_x = ph.gx - k * ph.gz * dhdx
+    drive_y = k * ph.gz * dhdy
+    unheld = (hc > ph.h_dry) & (drive_x * drive_x + drive_y * drive_y > (ph.gz * ph.mu) ** 2)
+    active = moving | unheld
+    rows = np.flatnonzero(active.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(active.any(axis=0))
+    return (max(i0 + rows[0] - margin, 0), min(i0 + rows[-1] + 1 + margin, nx),
+            max(j0 + cols[0] - margin, 0), min(j0 + cols[-1] + 1 + margin, ny))
+
+
 def snapshot_times(scene, s: ReferenceSettings) -> np.ndarray:
     ts = list(np.linspace(0.0, scene.t_max, s.n_snapshots))
     ts += list(getattr(scene, "profile_times", ()) or ())
@@ -376,13 +413,11 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
             raise RuntimeError(f"reference solver exceeded max_steps={s.max_steps} at t={t:.4g} s")
 
         Hi = H[G:-G, G:-G]
-        if s.wet_box:
-            box = wet_bbox(Hi, margin)
-        else:
-            box = (0, nx, 0, ny)
-        if box is None:  # everything has left the domain
+        abox = active_bbox(H, HU, HV, G, margin, ph, dx, dy) if s.stopping == "clamp" else wet_bbox(Hi, margin)
+        if abox is None:  # nothing moves and nothing can start moving (or everything has left the domain)
             stationary = True
             continue
+        box = abox if s.wet_box else (0, nx, 0, ny)
         i0, i1, j0, j1 = box
         sl = (slice(i0, i1 + 2 * G), slice(j0, j1 + 2 * G))
         inner = (slice(i0 + G, i1 + G), slice(j0 + G, j1 + G))
@@ -393,13 +428,15 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         hv0b = HV[sl].copy()
         for a in (h0b, hu0b, hv0b):
             _fill_ghosts(a, *edges)
-        rate = max_rate(h0b[G:-G, G:-G], hu0b[G:-G, G:-G], hv0b[G:-G, G:-G], dx, dy, ph)
+        # the time step comes from the active box in both modes, so wet_box=false gives bit-identical results
+        a0, a1, b0, b1 = abox
+        rs = (slice(a0, a1), slice(b0, b1))
+        rate = max_rate(Hi[rs], HU[G:-G, G:-G][rs], HV[G:-G, G:-G][rs], dx, dy, ph)
         t_next = min(t_snap[k_snap] if k_snap < n_t else scene.t_max,
                      diag_times[k_diag] if k_diag < len(diag_times) else scene.t_max)
         dt = s.cfl / rate if rate > 0 else t_next - t
         if t + dt >= t_next - 1e-12 * max(1.0, t_next):
             dt = t_next - t
-        at_rest_before = not (hu0b.any() or hv0b.any())
 
         h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter, pool)
         w_h = h0b.copy()
@@ -428,8 +465,6 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         t = t + dt if dt != t_next - t else t_next
         steps += 1
         cells_updated += (i1 - i0) * (j1 - j0)
-        if at_rest_before and not (hun.any() or hvn.any()) and s.stopping == "clamp":
-            stationary = True
         if not np.isfinite(hn).all():  # pragma: no cover - a bug, never expected
             raise FloatingPointError(f"non-finite depth at t={t:.6g} s (step {steps})")
         if log is not None and s.progress:
