@@ -107,13 +107,12 @@ def _write_csv(name: str, rows: list[dict]) -> Path:
 
 
 def bench_speed(quick: bool = False) -> list[dict]:
-    """C4 to t = 0.95 s: wet box vs whole domain at 5 mm, and the wet box at 2.5 mm (1 and 2 threads)."""
+    """C4 to t = 0.95 s: active box vs whole domain at 5 mm (1 and 2 threads), and the active box at 2.5 mm."""
     specs = [dict(case="c4", mode="unity", dx=0.01 if quick else 0.005, wet_box=True, threads=1),
              dict(case="c4", mode="unity", dx=0.01 if quick else 0.005, wet_box=False, threads=1),
              dict(case="c4", mode="unity", dx=0.01 if quick else 0.005, wet_box=True, threads=2)]
     if not quick:
-        specs += [dict(case="c4", mode="unity", dx=0.0025, wet_box=True, threads=1),
-                  dict(case="c4", mode="unity", dx=0.0025, wet_box=True, threads=2)]
+        specs += [dict(case="c4", mode="unity", dx=0.0025, wet_box=True, threads=1)]
     rows = []
     for spec in specs:
         r = _sub(spec)
