@@ -292,6 +292,41 @@ def sensitivity_axes(frame) -> list[tuple[str, str, Any]]:
     return [(k, k, frame[k].notna()) for k in keys]
 
 
+def _line_keys(sub, x_col: str, name: str) -> list[str]:
+    """The swept keys that split one sensitivity row into lines: those that vary within the row and are not just
+    another label of its x value (e.g. a level index, or the axis file's name)."""
+    x = sub[x_col].astype(str)
+    out = []
+    for k in setting_keys(sub):
+        if k in (x_col, name) or k.startswith("study."):
+            continue
+        values = sub[k].astype(str)
+        if values.nunique() < 2:
+            continue
+        if (x.groupby(values).nunique() < 2).all():  # each value of k has one x: k only relabels x
+            continue
+        out.append(k)
+    return out
+
+
+def _setting_labels(frame) -> list[str]:
+    """A short label per row naming its setting (``case=..., lr=0.01``); seeds are not part of a setting."""
+    def text(series):
+        return series.map(lambda v: f"{v:g}" if isinstance(v, float) else str(v))
+
+    if "study.axis" in frame and frame["study.axis"].notna().any():
+        parts = [text(frame["case"])] if "case" in setting_keys(frame) else []
+        parts.append(text(frame["study.axis"]) + "=" + text(frame["study.value"]))
+    else:
+        parts = [k.rsplit(".", 1)[-1] + "=" + text(frame[k]) for k in setting_keys(frame)]
+    if not parts:
+        return ["all"] * len(frame)
+    label = parts[0]
+    for p in parts[1:]:
+        label = label + ", " + p
+    return list(label)
+
+
 def figure_sensitivity(frame, title: str = ""):
     """Rows: swept keys; columns: error metrics (mean +- std over seeds) and wall time. Lines: the other swept keys'
     settings (e.g. the case)."""
@@ -310,8 +345,7 @@ def figure_sensitivity(frame, title: str = ""):
     markers = "osD^v<>"
     for r, (name, x_col, mask) in enumerate(axes_spec):
         sub = ok[mask]
-        others = [k for k in setting_keys(ok) if k not in (x_col, name) and not k.startswith("study.")
-                  and sub[k].astype(str).nunique() > 1 and "study" not in k]
+        others = _line_keys(sub, x_col, name)
         groups = list(sub.groupby([sub[k].astype(str) for k in others], sort=True)) if others else [("", sub)]
         for label, part in groups:
             label = label if isinstance(label, str) else ", ".join(map(str, label))
@@ -381,15 +415,14 @@ def figure_seed_spread(frame):
     metrics = _errors_present(ok) + ([TIME_METRIC] if TIME_METRIC in ok else [])
     if SEED_KEY not in ok or ok[SEED_KEY].nunique() < 2 or not metrics:
         return None
-    keys = setting_keys(ok)
-    labels = ok[keys].astype(str).agg(", ".join, axis=1) if keys else np.array(["all"] * len(ok))
+    labels = np.asarray(_setting_labels(ok))
     settings = list(dict.fromkeys(labels))
     fig, axs = plt.subplots(1, len(metrics), figsize=(max(3.2, 0.6 * len(settings) + 2) * len(metrics) / 1.4, 3.6),
                             squeeze=False)
     for ax, metric in zip(axs[0], metrics):
         values = ok[metric].astype(float).to_numpy()
         for i, s in enumerate(settings):
-            v = values[np.asarray(labels) == s]
+            v = values[labels == s]
             v = v[np.isfinite(v)]
             if not len(v):
                 continue
