@@ -9,6 +9,7 @@ defaults:
   - optim: adam
   - trainer: default
   - logger: tensorboard
+  - reference: default
   - case: sh1d_coupled
   - experiment: null
   - hydra: default
@@ -18,7 +19,7 @@ seed: 0
 ckpt_path: null
 # Initialise the network's weights from another run's checkpoint (transfer learning)
 init_from: null
-# Evaluation grid (1D: nx x nt over the whole domain and window)
+# Evaluation grid (1D: nx x nt over the whole domain and window; 2D: the reference's grid and snapshot times)
 evaluation:
   nx: 401
   nt: 81

@@ -50,7 +50,7 @@ def test_max_time_stops_cleanly_and_still_writes_outputs(tmp_path, tiny_override
 
 
 def test_adam_then_lbfgs_switches_and_keeps_improving(tmp_path, tiny_overrides):
-    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=40", "optim.lbfgs_steps=30"])
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=40", "trainer.lbfgs_steps=30"])
     metrics = train(cfg, tmp_path)
     history = pd.read_csv(tmp_path / "loss_history.csv")
     assert metrics["epochs"] == 70
@@ -62,11 +62,11 @@ def test_adam_then_lbfgs_switches_and_keeps_improving(tmp_path, tiny_overrides):
 
 
 def test_resume_continues_the_step_count_and_matches_an_uninterrupted_run(tmp_path, tiny_overrides):
-    base = ["case=sh1d_coupled", *tiny_overrides, "data.resample_every=20", "optim.lbfgs_steps=20"]
+    base = ["case=sh1d_coupled", *tiny_overrides, "data.resample_every=20", "trainer.lbfgs_steps=20"]
     full = train(compose(base), tmp_path / "full")
     # Train 30 steps into a run dir, then resume it to the full budget from its checkpoint.
     part_dir = tmp_path / "part"
-    train(compose([*base, "trainer.epochs=30", "optim.lbfgs_steps=0"]), part_dir)
+    train(compose([*base, "trainer.epochs=30", "trainer.lbfgs_steps=0"]), part_dir)
     resumed = train(compose([*base, "ckpt_path=last"]), part_dir)
     assert resumed["epochs"] == full["epochs"] == 80
     for key in ("rmse_h_mean", "rmse_u_mean"):

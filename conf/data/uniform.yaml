@@ -8,3 +8,6 @@ resample_every: 0
 time_distribution: uniform
 beta_a: 1.0
 beta_b: 3.0
+# 2D only: sparse deposit data file (x, y, t, h) or null; N points per profile for the minimum-data study
+observations: null
+obs_per_profile: null

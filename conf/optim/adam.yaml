@@ -3,8 +3,7 @@ lr: 1.0e-3
 scheduler: none
 plateau_factor: 0.5
 plateau_patience: 5000
-# second stage: L-BFGS steps after Adam (0: none). Strong-Wolfe line search.
-lbfgs_steps: 0
+# second stage (its length is trainer.lbfgs_steps): L-BFGS with a strong-Wolfe line search
 lbfgs_lr: 1.0
 lbfgs_history: 50
 # gradient-norm clipping during Adam (0: off)

@@ -4,3 +4,6 @@
 derivatives: forward
 # smoothing width of sgn(u) ~ u / sqrt(u^2 + w^2), used where friction_direction = local
 sign_smoothing: 1.0e-3
+# 2D: u/|U| ~ u / sqrt(u^2 + v^2 + w^2) with w = velocity_smoothing (m/s); sgn(u_y), sgn(v_x) with width shear_smoothing (1/s)
+velocity_smoothing: 1.0e-3
+shear_smoothing: 1.0e-2

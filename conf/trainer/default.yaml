@@ -1,5 +1,7 @@
 # Training budget and Lightning Trainer settings. "epochs" = full-batch optimiser steps, as in the paper.
 epochs: 20000
+# L-BFGS steps after the Adam epochs, in the same run (0: Adam only, the paper's 1D setting)
+lbfgs_steps: 0
 # wall-clock limit, Lightning's DD:HH:MM:SS (null: none); a run stopped by it still evaluates and writes outputs
 max_time: null
 accelerator: auto

@@ -52,8 +52,13 @@ class DataConfig:
     time_distribution: str = "uniform"
     beta_a: float = 1.0
     beta_b: float = 3.0
+    observations: str | None = None
+    obs_per_profile: int | None = None
 
     def __post_init__(self):
+        if self.obs_per_profile is not None:
+            _number("data", "obs_per_profile", self.obs_per_profile, int)
+            _require(self.obs_per_profile >= 1, f"data.obs_per_profile={self.obs_per_profile} must be >= 1 (or null)")
         for k in ("n_collocation", "n_ic", "n_bc", "resample_every"):
             _number("data", k, getattr(self, k), int)
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
@@ -83,7 +88,6 @@ class OptimConfig:
     scheduler: str = "none"
     plateau_factor: float = 0.5
     plateau_patience: int = 5000
-    lbfgs_steps: int = 0
     lbfgs_lr: float = 1.0
     lbfgs_history: int = 50
     grad_clip: float = 0.0
@@ -94,8 +98,6 @@ class OptimConfig:
         _require(self.scheduler in ("none", "plateau"), f"optim.scheduler={self.scheduler!r}: expected none|plateau")
         _require(0 < self.plateau_factor < 1, f"optim.plateau_factor={self.plateau_factor} must be in (0, 1)")
         _number("optim", "plateau_patience", self.plateau_patience, int)
-        _number("optim", "lbfgs_steps", self.lbfgs_steps, int)
-        _require(self.lbfgs_steps >= 0, f"optim.lbfgs_steps={self.lbfgs_steps} must be >= 0")
         _require(self.lbfgs_lr > 0, f"optim.lbfgs_lr={self.lbfgs_lr} must be > 0")
         _number("optim", "lbfgs_history", self.lbfgs_history, int)
         _require(self.lbfgs_history >= 1, f"optim.lbfgs_history={self.lbfgs_history} must be >= 1")
@@ -105,6 +107,7 @@ class OptimConfig:
 @dataclass
 class TrainerConfig:
     epochs: int
+    lbfgs_steps: int = 0
     max_time: str | None = None
     accelerator: str = "auto"
     devices: Any = 1
@@ -118,6 +121,8 @@ class TrainerConfig:
         for k in ("epochs", "val_every", "ckpt_every", "log_every"):
             _number("trainer", k, getattr(self, k), int)
             _require(getattr(self, k) >= 1, f"trainer.{k}={getattr(self, k)} must be >= 1")
+        _number("trainer", "lbfgs_steps", self.lbfgs_steps, int)
+        _require(self.lbfgs_steps >= 0, f"trainer.lbfgs_steps={self.lbfgs_steps} must be >= 0")
         if self.max_time is not None:
             parts = str(self.max_time).split(":")
             _require(len(parts) == 4 and all(p.isdigit() for p in parts),
@@ -128,11 +133,15 @@ class TrainerConfig:
 class PhysicsConfig:
     derivatives: str
     sign_smoothing: float
+    velocity_smoothing: float = 1e-3
+    shear_smoothing: float = 1e-2
 
     def __post_init__(self):
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")
         _number("physics", "sign_smoothing", self.sign_smoothing)
-        _require(self.sign_smoothing > 0, f"physics.sign_smoothing={self.sign_smoothing} must be > 0")
+        for k in ("sign_smoothing", "velocity_smoothing", "shear_smoothing"):
+            _number("physics", k, getattr(self, k))
+            _require(getattr(self, k) > 0, f"physics.{k}={getattr(self, k)} must be > 0")
 
 
 @dataclass
@@ -193,8 +202,22 @@ def validate(cfg) -> None:
     _build(TrainerConfig, "trainer", c["trainer"])
     _build(PhysicsConfig, "physics", c["physics"])
     kind = c["case"].get("kind")
-    _require(kind in CASE_SCHEMAS, f"case.kind={kind!r} has no PINN training path yet (known: {', '.join(CASE_SCHEMAS)})")
-    _build(CASE_SCHEMAS[kind], "case", c["case"])
+    _require(kind in CASE_SCHEMAS or kind in ("pile2d", "strip2d"),
+             f"case.kind={kind!r} is not a known scene kind (known: sh1d, pile2d, strip2d)")
+    if kind in CASE_SCHEMAS:
+        _build(CASE_SCHEMAS[kind], "case", c["case"])
+    else:  # 2D scenes validate themselves (one line naming the key) when built
+        from .scenes.scene2d import build_scene2d
+
+        try:
+            build_scene2d(c["case"])
+        except (ValueError, TypeError, KeyError) as err:
+            raise ConfigError(str(err)) from None
+        for k in ("dx", "cfl"):
+            value = c.get("reference", {}).get(k)
+            _number("reference", k, value)
+        _require(c["reference"]["dx"] > 0, f"reference.dx={c['reference']['dx']} must be > 0")
+        _require(0 < c["reference"]["cfl"] <= 1, f"reference.cfl={c['reference']['cfl']} must be in (0, 1]")
     _number("", "seed", c.get("seed"), int)
     ev = c.get("evaluation", {})
     for k in ("nx", "nt"):

@@ -23,7 +23,11 @@ from . import io
 from .config import ConfigError, validate
 from .data.datamodule import PointsDataModule
 from .evaluation import figures
+from .data.observations import build_observations
+from .evaluation import evaluate2d, figures2d
 from .evaluation.evaluate1d import Evaluator1D, Grid1D, error_metrics, predict_fields
+from .evaluation.evaluate2d import Evaluator2D
+from .reference.api import load_or_compute
 from .models.pinn_module import NonFiniteLossError, PINNModule
 from .provenance import provenance
 from .scenes import build_scene
@@ -56,32 +60,27 @@ def load_init_weights(module: PINNModule, path: str) -> None:
     module.load_state_dict(state)
 
 
+def _observations(scene, cfg, reference):
+    """The data-loss table (N, 4) for 2D scenes that use it, else None."""
+    if scene.dimension == 1 or float(cfg.loss.w_data) <= 0:
+        return None, {"origin": "none"}
+    source = cfg.data.get("observations") or getattr(scene, "observations", None)
+    try:
+        table, info = build_observations(scene, reference, source, cfg.data.get("obs_per_profile"))
+    except ValueError as err:  # a bad observations file: one line naming the file and row
+        raise ConfigError(str(err)) from None
+    return (table if len(table) else None), info
+
+
 def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     """Run one training job; returns the metrics dict (also written to metrics.json)."""
     run_dir = Path(run_dir)
     started = time.perf_counter()
     validate(cfg)  # ConfigError before any work
-    scene = build_scene(cfg.case)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
-
-    adam_steps = int(cfg.trainer.epochs)
-    lbfgs_steps = int(cfg.optim.lbfgs_steps)
-    total_steps = adam_steps + lbfgs_steps
-    needs_bc = "h" in scene.outputs  # the 1D BC constrains h only
-    datamodule = PointsDataModule(
-        scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
-        resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
-        beta_a=float(cfg.data.beta_a), beta_b=float(cfg.data.beta_b),
-        steps_per_epoch=min(total_steps, 1000), n_ic_needed=float(cfg.loss.w_ic) > 0,
-        n_bc_needed=needs_bc and float(cfg.loss.w_bc) > 0,
-    )
-    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps,
-                        evaluator=Evaluator1D(scene))
-    module.log_every = int(cfg.trainer.log_every)
-    if cfg.get("init_from"):
-        load_init_weights(module, str(cfg.init_from))
-
+    try:
+        scene = build_scene(cfg.case)
+    except ValueError as err:
+        raise ConfigError(str(err)) from None
     ckpt_dir = run_dir / "checkpoints"
     ckpt_path = cfg.get("ckpt_path")
     if ckpt_path == "last":
@@ -90,6 +89,30 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
             raise ConfigError(f"ckpt_path=last: no {ckpt_path} (resume needs the original run dir: hydra.run.dir=...)")
     elif ckpt_path and not Path(ckpt_path).is_file():
         raise ConfigError(f"ckpt_path={ckpt_path!r}: no such checkpoint file")
+
+    reference = None
+    if scene.dimension == 2:  # the reference is loaded from its cache (computed once if missing)
+        reference = load_or_compute(scene, cfg.reference, log=log.info)
+    observations, obs_info = _observations(scene, cfg, reference)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+
+    adam_steps = int(cfg.trainer.epochs)
+    total_steps = adam_steps + int(cfg.trainer.lbfgs_steps)
+    outputs = getattr(scene, "outputs", ("h", "u", "v"))
+    datamodule = PointsDataModule(
+        scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
+        resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
+        beta_a=float(cfg.data.beta_a), beta_b=float(cfg.data.beta_b),
+        steps_per_epoch=min(total_steps, 1000), n_ic_needed=float(cfg.loss.w_ic) > 0,
+        # the 1D BC constrains h only, so a scene without an h output has no BC term
+        n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs, observations=observations,
+    )
+    evaluator = Evaluator1D(scene) if scene.dimension == 1 else Evaluator2D(scene, reference)
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps, evaluator=evaluator)
+    module.log_every = int(cfg.trainer.log_every)
+    if cfg.get("init_from"):
+        load_init_weights(module, str(cfg.init_from))
 
     checkpoint = ModelCheckpoint(dirpath=ckpt_dir, filename="step{step}", save_last=True, save_top_k=1,
                                  every_n_train_steps=int(cfg.trainer.ckpt_every), auto_insert_metric_name=False)
@@ -121,17 +144,22 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     history = pd.DataFrame(module.history)
     if len(history):
         io.write_csv(run_dir / "loss_history.csv", history)
-    io.write_json(run_dir / "run_info.json", provenance())
+    io.write_json(run_dir / "run_info.json", {**provenance(), "observations": obs_info})
     steps_done = int(trainer.global_step)
     if status != "ok":
         return _failed(run_dir, scene.name, reason, epochs=steps_done, train_time_s=round(train_time, 3))
 
-    metrics = evaluate_1d(module, scene, cfg, run_dir, history, logger)
+    if scene.dimension == 1:
+        metrics = evaluate_1d(module, scene, cfg, run_dir, history, logger)
+    else:
+        metrics = evaluate_2d(module, scene, reference, observations, cfg, run_dir, history, logger)
     metrics = {"case": scene.name, "status": "ok", "wall_time_s": round(time.perf_counter() - started, 3),
                "train_time_s": round(train_time, 3), "epochs": steps_done,
                "stopped_by_max_time": steps_done < total_steps, **metrics,
                "n_parameters": module.net.n_parameters(), "derivatives": module.strategy,
-               "friction_direction": scene.friction_direction, "device": str(module.device)}
+               "device": str(module.device)}
+    if scene.dimension == 1:
+        metrics["friction_direction"] = scene.friction_direction
     io.write_json(run_dir / "metrics.json", metrics)
     return metrics
 
@@ -163,6 +191,29 @@ def evaluate_1d(module: PINNModule, scene, cfg, run_dir: Path, history: pd.DataF
         fig = figures.weight_histogram(weights)
         io.save_figure(fig_dir / "weight_histogram.png", fig)
         figures.close(fig)
+    for k, v in scalars.items():
+        logger.experiment.add_scalar(f"final/{k}", v, module.global_step)
+    logger.experiment.flush()
+    return scalars
+
+
+def evaluate_2d(module: PINNModule, scene, reference, observations, cfg, run_dir: Path, history, logger) -> dict:
+    """Metrics and figures of a 2D run against the reference (on its grid and snapshot times)."""
+    net = module.net.eval()
+    pred = evaluate2d.predict_on_grid(net, reference.x, reference.y, reference.t)
+    scalars, series = evaluate2d.compare(pred, reference, scene)
+    io.write_npz(run_dir / "fields.npz", x=reference.x, y=reference.y, t=reference.t, **pred)
+    io.write_csv(run_dir / "time_series.csv", pd.DataFrame(series))
+    row = {"case": scene.name, "global_rmse_m": scalars["rmse_h_global_m"], "mean_iou_pct": 100 * scalars["iou_mean"],
+           "area_pinn_final_m2": scalars["wetted_area_final_m2"], "area_ref_final_m2": scalars["wetted_area_ref_final_m2"],
+           "area_excess_pct": scalars["area_excess_pct"], "volume_ratio_final": scalars["volume_ratio_final"]}
+    io.write_csv(run_dir / "summary.csv", pd.DataFrame([row]))
+    if cfg.evaluation.figures:
+        for name, fig in figures2d.all_figures(scene, reference, pred, series, observations, history):
+            io.save_figure(run_dir / "figures" / f"{name}.png", fig)
+            if name in ("profiles", "contours"):
+                logger.experiment.add_figure(f"figures/{name}", fig, global_step=module.global_step)
+            figures.close(fig)
     for k, v in scalars.items():
         logger.experiment.add_scalar(f"final/{k}", v, module.global_step)
     logger.experiment.flush()

@@ -36,11 +36,12 @@ class _Steps(torch.utils.data.Dataset):
 
 
 class PointsDataModule(L.LightningDataModule):
-    """Samples a 1D scene's points: x uniform in [x_min, x_max], t uniform (or Beta) in [0, t_max]."""
+    """Samples a scene's points: space uniform over the domain, t uniform or Beta(a, b) over [0, t_max]."""
 
     def __init__(self, scene, n_collocation: int, n_ic: int, n_bc: int, seed: int, resample_every: int = 0,
                  time_distribution: str = "uniform", beta_a: float = 1.0, beta_b: float = 3.0,
-                 steps_per_epoch: int = 1000, n_ic_needed: bool = True, n_bc_needed: bool = True) -> None:
+                 steps_per_epoch: int = 1000, n_ic_needed: bool = True, n_bc_needed: bool = True,
+                 observations=None) -> None:
         super().__init__()
         self.scene = scene
         self.n_collocation = n_collocation
@@ -55,6 +56,8 @@ class PointsDataModule(L.LightningDataModule):
         self.generator: torch.Generator | None = None
         self.points: PointSets | None = None
         self.resample_count = 0
+        # (N, d + 2) array of observation coordinates (space..., t) and depth h, or None
+        self.observations = observations
 
     # -- sampling -------------------------------------------------------------------------------------------
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
@@ -86,23 +89,45 @@ class PointsDataModule(L.LightningDataModule):
             out = out * torch.rand(n, generator=self.generator, device=self.device) ** (1.0 / shape)
         return out
 
+    def _space(self, n: int) -> list[torch.Tensor]:
+        sc = self.scene
+        coords = [self._uniform(n, sc.x_min, sc.x_max)]
+        if sc.dimension == 2:
+            coords.append(self._uniform(n, sc.y_min, sc.y_max))
+        return coords
+
     def sample_collocation(self) -> torch.Tensor:
-        x = self._uniform(self.n_collocation, self.scene.x_min, self.scene.x_max)
-        return torch.stack([x, self._times(self.n_collocation)], dim=1)
+        return torch.stack([*self._space(self.n_collocation), self._times(self.n_collocation)], dim=1)
+
+    def _boundary(self, n: int) -> list[torch.Tensor]:
+        """Points on the spatial boundary: the two ends in 1D, the four edges (by length) in 2D."""
+        sc = self.scene
+        if sc.dimension == 1:
+            side = torch.rand(n, generator=self.generator, device=self.device) < 0.5
+            return [torch.where(side, sc.x_min, sc.x_max).to(torch.float32)]
+        x, y = self._space(n)
+        lx, ly = sc.x_max - sc.x_min, sc.y_max - sc.y_min
+        edge = torch.rand(n, generator=self.generator, device=self.device) * (2 * (lx + ly))
+        on_y_edge = edge < 2 * lx  # y = y_min or y_max
+        low = (edge % (lx + ly)) < (lx + ly) / 2
+        y = torch.where(on_y_edge, torch.where(low, sc.y_min, sc.y_max).to(torch.float32), y)
+        x = torch.where(~on_y_edge, torch.where(low, sc.x_min, sc.x_max).to(torch.float32), x)
+        return [x, y]
 
     def _sample_all(self) -> PointSets:
         collocation = self.sample_collocation()
         ic = ic_h = bc = None
         if self.n_ic:
-            x = self._uniform(self.n_ic, self.scene.x_min, self.scene.x_max)
-            ic = torch.stack([x, torch.zeros_like(x)], dim=1)
-            ic_h = self.scene.initial_depth(x)
+            space = self._space(self.n_ic)
+            ic = torch.stack([*space, torch.zeros_like(space[0])], dim=1)
+            ic_h = self.scene.initial_depth(*space).to(torch.float32)
         if self.n_bc:
-            side = torch.rand(self.n_bc, generator=self.generator, device=self.device) < 0.5
-            x = torch.where(side, torch.full_like(side, self.scene.x_min, dtype=torch.float32),
-                            torch.full_like(side, self.scene.x_max, dtype=torch.float32))
-            bc = torch.stack([x, self._uniform(self.n_bc, 0.0, self.scene.t_max)], dim=1)
-        return PointSets(collocation, ic, ic_h, bc)
+            bc = torch.stack([*self._boundary(self.n_bc), self._uniform(self.n_bc, 0.0, self.scene.t_max)], dim=1)
+        data = data_h = None
+        if self.observations is not None:
+            data = torch.as_tensor(self.observations[:, :-1], dtype=torch.float32, device=self.device)
+            data_h = torch.as_tensor(self.observations[:, -1], dtype=torch.float32, device=self.device)
+        return PointSets(collocation, ic, ic_h, bc, data, data_h)
 
     # -- Lightning hooks ------------------------------------------------------------------------------------
     def setup(self, stage: str | None = None) -> None:

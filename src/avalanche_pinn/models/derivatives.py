@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import torch
 
-from ..physics import sh1d
+from ..physics import sh1d, sh2d
 
 STRATEGIES = ("per_flux", "jacobian", "forward")
 
@@ -81,3 +81,38 @@ def _residuals_per_flux(net, scene, constants, coords, wanted, prescribed) -> di
         flux_x = _grad(sh1d.momentum_flux(h, u, constants), coords)[:, 0]
         result["momentum"] = sh1d.momentum_residual(dq[:, 1], flux_x, h, u, constants)
     return result
+
+
+def fields_2d(net, coords: torch.Tensor, strategy: str) -> sh2d.Fields2D:
+    """(h, u, v) and their x, y, t derivatives at coords (N, 3), by forward tangents or reverse Jacobian."""
+    if strategy == "forward":
+        out, tangents = net.forward_with_tangents(coords)
+        d = lambda k: (tangents[0, :, k], tangents[1, :, k], tangents[2, :, k])
+    else:
+        coords = coords.detach().requires_grad_(True)
+        out = net(coords)
+        grads = [_grad(out[:, k], coords) for k in range(3)]
+        d = lambda k: (grads[k][:, 0], grads[k][:, 1], grads[k][:, 2])
+    (h_x, h_y, h_t), (u_x, u_y, u_t), (v_x, v_y, v_t) = d(0), d(1), d(2)
+    return sh2d.Fields2D(out[:, 0], out[:, 1], out[:, 2], h_x, h_y, h_t, u_x, u_y, u_t, v_x, v_y, v_t)
+
+
+def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strategy: str) -> dict[str, torch.Tensor]:
+    """R_mass, R_x, R_y at coords (N, 3) = (x, y, t); outputs of net are (h, u, v)."""
+    if strategy not in STRATEGIES:
+        raise ValueError(f"unknown derivative strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
+    if strategy != "per_flux":
+        return sh2d.residuals(fields_2d(net, coords, strategy), constants)
+    # The paper's way: every composite flux differentiated through the graph on its own.
+    coords = coords.detach().requires_grad_(True)
+    out = net(coords)
+    h, u, v = out[:, 0], out[:, 1], out[:, 2]
+    g = {name: _grad(q, coords) for name, q in {"h": h, "u": u, "v": v, **sh2d.composite_fluxes(h, u, v, constants)}.items()}
+    f = sh2d.Fields2D(h, u, v, g["h"][:, 0], g["h"][:, 1], g["h"][:, 2], g["u"][:, 0], g["u"][:, 1], g["u"][:, 2],
+                      g["v"][:, 0], g["v"][:, 1], g["v"][:, 2])
+    divergences = {
+        "mass_t": g["h"][:, 2], "mass_div": g["hu"][:, 0] + g["hv"][:, 1],
+        "x_t": g["hu"][:, 2], "x_div": g["huu_p"][:, 0] + g["huv"][:, 1],
+        "y_t": g["hv"][:, 2], "y_div": g["huv"][:, 0] + g["hvv_p"][:, 1],
+    }
+    return sh2d.residuals(f, constants, divergences)

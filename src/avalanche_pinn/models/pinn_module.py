@@ -12,7 +12,7 @@ import math
 import lightning as L
 import torch
 
-from ..physics.sh1d import Constants1D
+from ..physics.sh2d import Constants2D
 from . import derivatives
 from .mlp import MLP
 
@@ -27,10 +27,15 @@ class PINNModule(L.LightningModule):
         super().__init__()
         self.automatic_optimization = False
         self.scene = scene
-        self.net = MLP(scene.lower, scene.upper, scene.outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
+        outputs = getattr(scene, "outputs", ("h", "u", "v"))  # 2D scenes always learn (h, u, v)
+        self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
                        str(model_cfg.get("h_transform", "none")))
         self.strategy = str(physics_cfg["derivatives"])
-        self.constants: Constants1D = scene.constants(float(physics_cfg["sign_smoothing"]))
+        if scene.dimension == 1:
+            self.constants = scene.constants(float(physics_cfg["sign_smoothing"]))
+        else:
+            self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
+                                                    float(physics_cfg["shear_smoothing"]))
         self.weights = {k: float(loss_cfg[f"w_{k}"]) for k in ("pde", "ic", "bc", "data")}
         self.optim_cfg = dict(optim_cfg)
         self.adam_steps = int(adam_steps)
@@ -43,25 +48,30 @@ class PINNModule(L.LightningModule):
         present = {"pde": True, "ic": points.ic is not None, "bc": points.bc is not None, "data": points.data is not None}
         return [k for k, w in self.weights.items() if w > 0 and present[k]]
 
+    def residuals(self, coords: torch.Tensor) -> dict[str, torch.Tensor]:
+        if self.scene.dimension == 1:
+            return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy)
+        return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy)
+
     def loss_terms(self, points) -> dict[str, torch.Tensor]:
         terms: dict[str, torch.Tensor] = {}
         active = self.active_terms(points)
+        outputs = self.net.outputs
         if "pde" in active:
-            res = derivatives.residuals_1d(self.net, self.scene, self.constants, points.collocation, self.strategy)
-            terms["pde"] = sum(r.square().mean() for r in res.values())
+            terms["pde"] = sum(r.square().mean() for r in self.residuals(points.collocation).values())
         if "ic" in active:
             out = self.net(points.ic)
-            target = {"h": points.ic_h, "u": torch.zeros_like(points.ic_h)}
-            terms["ic"] = sum((out[:, k] - target[name]).square().mean() for k, name in enumerate(self.net.outputs))
+            # h = h0 and the material at rest; a velocity output's target is 0
+            terms["ic"] = sum((out[:, k] - (points.ic_h if name == "h" else 0.0)).square().mean()
+                              for k, name in enumerate(outputs))
         if "bc" in active:
             out = self.net(points.bc)
-            # Dirichlet h = 0 at both ends (the paper's 1D BC); only h is constrained there.
-            terms["bc"] = out[:, self.net.outputs.index("h")].square().mean() if "h" in self.net.outputs else None
-            if terms["bc"] is None:
-                del terms["bc"]
+            # Dirichlet zero at the boundary: h only in 1D (the paper's h(-8, t) = h(10, t) = 0), all fields in 2D
+            constrained = [k for k, name in enumerate(outputs) if name == "h" or self.scene.dimension == 2]
+            terms["bc"] = sum(out[:, k].square().mean() for k in constrained)
         if "data" in active:
             out = self.net(points.data)
-            terms["data"] = (out[:, self.net.outputs.index("h")] - points.data_h).square().mean()
+            terms["data"] = (out[:, outputs.index("h")] - points.data_h).square().mean()
         return terms
 
     def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:

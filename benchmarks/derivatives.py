@@ -1,0 +1,93 @@
+"""Training-step time of each derivative strategy (per_flux | jacobian | forward), same device, same run.
+
+One step = residuals at N collocation points + mean-square loss + backward. Writes
+benchmarks/results/derivatives.csv. Usage: python -m benchmarks.derivatives [--points-1d 20000] [--points-2d 10000]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import pandas as pd
+import torch
+
+from avalanche_pinn.models import derivatives
+from avalanche_pinn.models.mlp import MLP
+from avalanche_pinn.physics.sh2d import Constants2D
+from avalanche_pinn.provenance import machine
+from avalanche_pinn.scenes.sh1d import SimilarityScene1D
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def scene_1d() -> SimilarityScene1D:
+    return SimilarityScene1D("sh1d_coupled", "coupled", math.radians(35), math.radians(30),
+                             2.93 / (4 * math.cos(math.radians(35))), -8.0, 10.0, 4.0)
+
+
+def time_steps(step, repeats: int, device: torch.device) -> float:
+    for _ in range(2):  # warm-up
+        step()
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+    started = time.perf_counter()
+    for _ in range(repeats):
+        step()
+    if device.type == "cuda":
+        torch.cuda.synchronize()
+    return (time.perf_counter() - started) / repeats
+
+
+def run(points_1d: int, points_2d: int, repeats: int, device: torch.device) -> pd.DataFrame:
+    rows = []
+    torch.manual_seed(0)
+    sc = scene_1d()
+    net1 = MLP(sc.lower, sc.upper, sc.outputs, 64, 5).to(device)
+    x1 = (torch.rand(points_1d, 2, device=device) * torch.tensor([18.0, 4.0], device=device)
+          + torch.tensor([-8.0, 0.0], device=device))
+    c1 = sc.constants()
+    net2 = MLP((-0.4, -0.4, 0.0), (0.8, 0.4, 0.95), ("h", "u", "v"), 64, 5, "softplus").to(device)
+    x2 = (torch.rand(points_2d, 3, device=device) * torch.tensor([1.2, 0.8, 0.95], device=device)
+          + torch.tensor([-0.4, -0.4, 0.0], device=device))
+    c2 = Constants2D(9.81 * math.sin(math.radians(15)), 0.0, 9.81 * math.cos(math.radians(15)),
+                     math.tan(math.radians(28)), math.sin(math.radians(24)))
+    for strategy in derivatives.STRATEGIES:
+        for dim, net, coords in ((1, net1, x1), (2, net2, x2)):
+            def step():
+                net.zero_grad(set_to_none=True)
+                res = (derivatives.residuals_1d(net, sc, c1, coords, strategy) if dim == 1
+                       else derivatives.residuals_2d(net, c2, coords, strategy))
+                sum(r.square().mean() for r in res.values()).backward()
+            seconds = time_steps(step, repeats, device)
+            rows.append({"dimension": dim, "strategy": strategy, "points": len(coords), "step_ms": 1000 * seconds})
+            print(f"{dim}D {strategy:9s} {len(coords):6d} points: {1000 * seconds:8.2f} ms/step", flush=True)
+    frame = pd.DataFrame(rows)
+    for dim in (1, 2):
+        base = frame.loc[(frame.dimension == dim) & (frame.strategy == "per_flux"), "step_ms"].iloc[0]
+        frame.loc[frame.dimension == dim, "speedup_vs_per_flux"] = base / frame.loc[frame.dimension == dim, "step_ms"]
+    info = machine()
+    frame["device"] = info.get("gpu", info["cpu"]) if device.type == "cuda" else info["cpu"]
+    frame["threads"] = torch.get_num_threads()
+    return frame
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--points-1d", type=int, default=20000)
+    parser.add_argument("--points-2d", type=int, default=10000)
+    parser.add_argument("--repeats", type=int, default=10)
+    parser.add_argument("--gpu", action="store_true")
+    args = parser.parse_args()
+    device = torch.device("cuda" if args.gpu else "cpu")
+    frame = run(args.points_1d, args.points_2d, args.repeats, device)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    out = RESULTS / f"derivatives{'_gpu' if args.gpu else ''}.csv"
+    frame.to_csv(out, index=False)
+    print(frame.to_string(index=False))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,5 @@
+# The paper's 2D weights: w_pde = w_ic = w_bc = 1, w_data = 50
+w_pde: 1.0
+w_ic: 1.0
+w_bc: 1.0
+w_data: 50.0

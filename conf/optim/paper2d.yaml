@@ -1,0 +1,9 @@
+# The paper's 2D optimiser: Adam 1e-3 with ReduceLROnPlateau (x0.5 after 5,000 epochs without improvement of the
+# total loss), then L-BFGS (trainer.lbfgs_steps) with a strong-Wolfe line search.
+lr: 1.0e-3
+scheduler: plateau
+plateau_factor: 0.5
+plateau_patience: 5000
+lbfgs_lr: 1.0
+lbfgs_history: 50
+grad_clip: 0.0

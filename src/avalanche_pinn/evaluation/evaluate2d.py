@@ -1,0 +1,91 @@
+"""Evaluation of a 2D network against the finite-volume reference on the reference's grid and snapshot times."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from . import metrics
+
+
+def predict_on_grid(net, x: np.ndarray, y: np.ndarray, t: np.ndarray, chunk: int = 65536) -> dict[str, np.ndarray]:
+    """h, u, v of shape (nt, nx, ny) at the grid's cell centres and times."""
+    param = next(net.parameters())
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    space = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    out = np.empty((len(t), space.shape[0], 3))
+    with torch.no_grad():
+        for k, time in enumerate(t):
+            coords = np.concatenate([space, np.full((space.shape[0], 1), time)], axis=1)
+            tensor = torch.as_tensor(coords, dtype=param.dtype, device=param.device)
+            for start in range(0, len(tensor), chunk):
+                out[k, start : start + chunk] = net(tensor[start : start + chunk]).double().cpu().numpy()
+    shape = (len(t), len(x), len(y))
+    return {name: out[:, :, i].reshape(shape) for i, name in enumerate(("h", "u", "v"))}
+
+
+def flow_diagnostics(h, u, v, x, y, threshold: float) -> dict[str, np.ndarray]:
+    """Per-time h_max, volume, mass-weighted mean speed, centroid x, wetted area and runout (front x)."""
+    cell = float((x[1] - x[0]) * (y[1] - y[0]))
+    vol = metrics.volume(h, cell)
+    speed = np.sqrt(u * u + v * v)
+    hs = np.clip(h, 0.0, None)
+    mass = hs.sum(axis=(1, 2))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_speed = np.where(mass > 0, (hs * speed).sum(axis=(1, 2)) / mass, 0.0)
+        centroid_x = np.where(mass > 0, (hs * x[None, :, None]).sum(axis=(1, 2)) / mass, np.nan)
+    wet = h > threshold
+    any_x = wet.any(axis=2)
+    runout = np.array([x[row].max() if row.any() else np.nan for row in any_x])
+    return {"h_max": h.max(axis=(1, 2)), "volume": vol, "mean_speed": mean_speed, "centroid_x": centroid_x,
+            "wetted_area": metrics.wetted_area(h, threshold, cell), "runout_x": runout}
+
+
+def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndarray]]:
+    """metrics.json scalars and the time series behind them (PINN vs reference)."""
+    threshold = scene.wet_threshold
+    cell = float(ref.dx * ref.dy)
+    rmse_t = metrics.rmse_over_space(pred["h"], ref.h)
+    iou_t = metrics.iou(pred["h"] > threshold, ref.h > threshold)
+    diag_p = flow_diagnostics(pred["h"], pred["u"], pred["v"], ref.x, ref.y, threshold)
+    diag_r = flow_diagnostics(ref.h, ref.u, ref.v, ref.x, ref.y, threshold)
+    v0 = scene.volume
+    area_p, area_r = float(diag_p["wetted_area"][-1]), float(diag_r["wetted_area"][-1])
+    scalars = {
+        "rmse_h_global_m": metrics.time_mean(rmse_t),
+        "iou_mean": metrics.time_mean(iou_t),
+        "wetted_area_final_m2": area_p,
+        "wetted_area_ref_final_m2": area_r,
+        "area_excess_pct": 100.0 * (area_p - area_r) / area_r if area_r > 0 else float("nan"),
+        "volume_ratio_final": float(diag_p["volume"][-1] / v0),
+        "volume_ratio_min": float(np.min(diag_p["volume"] / v0)),
+        "h_max_final_m": float(diag_p["h_max"][-1]),
+        "mean_speed_peak_m_s": float(np.max(diag_p["mean_speed"])),
+        "mean_speed_ref_peak_m_s": float(np.max(diag_r["mean_speed"])),
+        "rmse_h_final_m": float(rmse_t[-1]),
+        "iou_final": float(iou_t[-1]),
+    }
+    series = {"t": ref.t, "rmse_h_m": rmse_t, "iou": iou_t, "volume_ratio": diag_p["volume"] / v0}
+    for k, val in diag_p.items():
+        series[f"{k}"] = val
+        series[f"{k}_ref"] = diag_r[k]
+    return scalars, series
+
+
+class Evaluator2D:
+    """val/* scalars during training on a subsampled reference grid (every `stride`-th cell, a few times)."""
+
+    def __init__(self, scene, ref, stride: int = 2, n_times: int = 6) -> None:
+        self.scene = scene
+        idx_t = np.unique(np.linspace(0, len(ref.t) - 1, n_times).round().astype(int))
+        sub = type("Sub", (), {})()
+        sub.x, sub.y, sub.t = ref.x[::stride], ref.y[::stride], ref.t[idx_t]
+        sub.h = ref.h[idx_t][:, ::stride, ::stride]
+        sub.u = ref.u[idx_t][:, ::stride, ::stride]
+        sub.v = ref.v[idx_t][:, ::stride, ::stride]
+        sub.dx, sub.dy = float(sub.x[1] - sub.x[0]), float(sub.y[1] - sub.y[0])
+        self.ref = sub
+
+    def __call__(self, net) -> dict[str, float]:
+        pred = predict_on_grid(net, self.ref.x, self.ref.y, self.ref.t)
+        scalars, _ = compare(pred, self.ref, self.scene)
+        return {k: scalars[k] for k in ("rmse_h_global_m", "iou_mean", "volume_ratio_final", "volume_ratio_min")}
