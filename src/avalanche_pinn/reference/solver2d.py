@@ -108,8 +108,11 @@ class Physics2D:
 
 def _velocities(h, hu, hv, h_dry):
     wet = h > h_dry
-    safe = np.where(wet, h, 1.0)
-    return np.where(wet, hu / safe, 0.0), np.where(wet, hv / safe, 0.0)
+    u = np.zeros_like(h)
+    v = np.zeros_like(h)
+    np.divide(hu, h, out=u, where=wet)
+    np.divide(hv, h, out=v, where=wet)
+    return u, v
 
 
 def _fill_ghosts(a: np.ndarray, at_lo_x: bool, at_hi_x: bool, at_lo_y: bool, at_hi_y: bool) -> None:
@@ -218,8 +221,10 @@ def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: st
     dudy = (u[2:-2, 3:-1] - u[2:-2, 1:-3]) / (2 * dy)
     dvdx = (v[3:-1, 2:-2] - v[1:-3, 2:-2]) / (2 * dx)
     kc = 1.0 if k is None else k[2:-2, 2:-2]
-    int_x = hc * kc * sign_dead_zone(dudy, ph.dead_zone) * ph.sin_phi * ph.gz * dhdy
-    int_y = hc * kc * sign_dead_zone(dvdx, ph.dead_zone) * ph.sin_phi * ph.gz * dhdx
+    hk = hc if k is None else hc * kc
+    c_int = ph.sin_phi * ph.gz
+    int_x = (hk * sign_dead_zone(dudy, ph.dead_zone)) * (c_int * dhdy)
+    int_y = (hk * sign_dead_zone(dvdx, ph.dead_zone)) * (c_int * dhdx)
     hu_new += dt * (ph.gx * hc - int_x)
     hv_new -= dt * int_y
 
