@@ -12,7 +12,7 @@ from typing import Any, Optional
 import numpy as np
 
 CACHE_ENV = "AVALANCHE_PINN_CACHE"
-FORMAT_VERSION = 1  # bump when the solver's results change for the same settings
+FORMAT_VERSION = 2  # solver version in the hash: bump whenever the results change for the same settings
 
 
 def _atomic_write_bytes(path: Path, data: bytes) -> None:
