@@ -347,6 +347,9 @@ def figure_sensitivity(frame, title: str = ""):
         sub = ok[mask]
         others = _line_keys(sub, x_col, name)
         groups = list(sub.groupby([sub[k].astype(str) for k in others], sort=True)) if others else [("", sub)]
+        style = {}
+        if len(groups) > 6:  # not a grid (e.g. an Optuna search): one cloud of points, no lines
+            groups, style = [("", sub)], {"ls": "none"}
         for label, part in groups:
             label = label if isinstance(label, str) else ", ".join(map(str, label))
             for i, metric in enumerate(errors):
@@ -355,13 +358,13 @@ def figure_sensitivity(frame, title: str = ""):
                     continue
                 xs, mean, std, _ = stats
                 axs[r, 0].errorbar(xs, mean, yerr=std, marker=markers[i % len(markers)], capsize=3,
-                                   label=f"{metric} {label}".strip())
+                                   label=f"{metric} {label}".strip(), **style)
                 _axis_scale(axs[r, 0], xs)
             if ncol == 2:
                 stats = _mean_std(part, x_col, TIME_METRIC)
                 if stats is not None:
                     xs, mean, std, _ = stats
-                    axs[r, 1].errorbar(xs, mean, yerr=std, marker="o", capsize=3, label=label or None)
+                    axs[r, 1].errorbar(xs, mean, yerr=std, marker="o", capsize=3, label=label or None, **style)
                     _axis_scale(axs[r, 1], xs)
         axs[r, 0].set_xlabel(name)
         axs[r, 0].set_ylabel("error (mean ± std)")
@@ -558,6 +561,18 @@ def aggregate(sweep_dir: str | Path, figures: bool = True):
     return frame
 
 
+def _preload() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot  # noqa: F401
+    import pandas  # noqa: F401
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper  # noqa: F401
+
+    from . import io  # noqa: F401
+    from .evaluation import figures  # noqa: F401
+
+
 class AggregateSweep(Callback):
     """Hydra callback: aggregate the sweep folder when the multirun ends, or when the process exits after an
     aborted sweep (a job that exits or raises stops Hydra's basic launcher before ``on_multirun_end``)."""
@@ -570,6 +585,7 @@ class AggregateSweep(Callback):
     def on_multirun_start(self, config, **kwargs) -> None:
         self._sweep_dir = Path(str(config.hydra.sweep.dir))
         self._done = False
+        _preload()  # importing at interpreter shutdown can fail ("can't register atexit after shutdown")
         atexit.register(self._at_exit)
 
     def on_multirun_end(self, config, **kwargs) -> None:
@@ -578,7 +594,8 @@ class AggregateSweep(Callback):
 
     def _at_exit(self) -> None:
         if not self._done and self._sweep_dir is not None and self._sweep_dir.is_dir():
-            print(f"sweep stopped before its end: aggregating what {self._sweep_dir} holds", file=sys.stderr)
+            print(f"multirun ended with an error (a job failed, or the sweep aborted): aggregating what "
+                  f"{self._sweep_dir} holds", file=sys.stderr)
             self._run()
 
     def _run(self) -> None:
