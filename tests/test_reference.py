@@ -314,6 +314,20 @@ def test_case_configs_compose(case):
     GlobalHydra.instance().clear()
 
 
+@pytest.mark.parametrize("case", ["c1", "c4", "pseudo2d_20"])
+def test_case_configs_compose_with_the_training_config(case):
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    if not (ROOT / "conf/config.yaml").is_file():
+        pytest.skip("no training config")
+    GlobalHydra.instance().clear()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[f"case={case}"])
+    assert cfg.case.name == case and build_scene2d(cfg.case).t_max > 0
+    GlobalHydra.instance().clear()
+
+
 def test_titan2d_preset_composes():
     from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra

@@ -12,15 +12,14 @@ import numpy as np
 
 def limited_slope(a: np.ndarray, axis: int, limiter: str) -> np.ndarray:
     """Limited cell slopes (per cell, in units of the cell's value) of `a`; one cell shorter at both ends."""
-    n = a.shape[axis]
+    d = np.diff(a, axis=axis)
+    m = d.shape[axis]
     lo = [slice(None)] * a.ndim
-    mid = [slice(None)] * a.ndim
     hi = [slice(None)] * a.ndim
-    lo[axis] = slice(0, n - 2)
-    mid[axis] = slice(1, n - 1)
-    hi[axis] = slice(2, n)
-    dl = a[tuple(mid)] - a[tuple(lo)]
-    dr = a[tuple(hi)] - a[tuple(mid)]
+    lo[axis] = slice(0, m - 1)
+    hi[axis] = slice(1, m)
+    dl = d[tuple(lo)]
+    dr = d[tuple(hi)]
     if limiter == "minmod":
         # minmod(a, b) = max(min(a, b), 0) + min(max(a, b), 0): one term is always 0, so this is exact and odd
         s = np.maximum(np.minimum(dl, dr), 0.0)

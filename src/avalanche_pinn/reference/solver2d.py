@@ -247,10 +247,11 @@ def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: st
         hv_new -= fr * vc
 
     if ph.stopping == "clamp":
-        # Coulomb yield test for a cell at rest whose four neighbours are at rest too (no momentum flows in), on the non-conservative driving force h (g_x - k g_z h_x, -k g_z h_y):
-        # a resting cell whose driving force is below the friction limit g_z tan(delta) h stays at rest. (The
-        # conservative flux difference is not a usable force at a thin cell beside a thick one: it scales with the
-        # neighbour's h^2, not with the cell's own h, and would set a held deposit's rim creeping.)
+        # Coulomb yield test for a cell at rest whose four neighbours are at rest too (no momentum flows in): on
+        # the non-conservative driving force h (g_x - k g_z h_x, -k g_z h_y), a cell below the friction limit
+        # g_z tan(delta) h stays at rest. (The conservative flux difference is not a usable force at a thin cell
+        # beside a thick one: it scales with the neighbour's h^2, not the cell's own h, and would set a held
+        # deposit's rim creeping.)
         drive_x = ph.gx - kc * ph.gz * dhdx
         drive_y = kc * ph.gz * dhdy
         calm = (rest[2:-2, 2:-2] & rest[1:-3, 2:-2] & rest[3:-1, 2:-2]) & (rest[2:-2, 1:-3] & rest[2:-2, 3:-1])
