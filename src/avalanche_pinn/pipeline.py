@@ -108,7 +108,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         # the 1D BC constrains h only, so a scene without an h output has no BC term
         n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs, observations=observations,
     )
-    evaluator = Evaluator1D(scene) if scene.dimension == 1 else Evaluator2D(scene, reference)
+    evaluator = Evaluator1D(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt)) if scene.dimension == 1 else Evaluator2D(scene, reference)
     module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps, evaluator=evaluator)
     module.log_every = int(cfg.trainer.log_every)
     if cfg.get("init_from"):
@@ -144,6 +144,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     history = pd.DataFrame(module.history)
     if len(history):
         io.write_csv(run_dir / "loss_history.csv", history)
+    if module.val_history:
+        io.write_csv(run_dir / "validation_history.csv", pd.DataFrame(module.val_history))
     io.write_json(run_dir / "run_info.json", {**provenance(), "observations": obs_info})
     steps_done = int(trainer.global_step)
     if status != "ok":

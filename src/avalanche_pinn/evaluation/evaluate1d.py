@@ -19,14 +19,15 @@ class Grid1D:
         return cls(np.linspace(scene.x_min, scene.x_max, nx), np.linspace(0.0, scene.t_max, nt))
 
 
-def predict_fields(net, scene, grid: Grid1D) -> dict[str, np.ndarray]:
-    """Network fields on the grid, (nt, nx) each; a field the scene prescribes is the exact one."""
+def predict_fields(net, scene, grid: Grid1D, exact: tuple | None = None) -> dict[str, np.ndarray]:
+    """Network fields on the grid, (nt, nx) each; a field the scene prescribes is the exact one.
+    `exact` = (h_exact, u_exact) on the grid, when the caller has them already."""
     tt, xx = np.meshgrid(grid.t, grid.x, indexing="ij")
     param = next(net.parameters())
     coords = torch.as_tensor(np.stack([xx.ravel(), tt.ravel()], axis=1), dtype=param.dtype, device=param.device)
     with torch.no_grad():
         out = net(coords).cpu().double().numpy()
-    h_exact, u_exact = scene.exact(xx, tt)
+    h_exact, u_exact = exact if exact is not None else scene.exact(xx, tt)
     fields = {"h": h_exact.copy(), "u": u_exact.copy()}
     for k, name in enumerate(net.outputs):
         fields[name] = out[:, k].reshape(xx.shape)
@@ -58,10 +59,12 @@ def error_metrics(fields: dict[str, np.ndarray], outputs) -> tuple[dict[str, flo
 class Evaluator1D:
     """Callable used during training for val/* scalars (a low loss is not a right answer)."""
 
-    def __init__(self, scene, nx: int = 201, nt: int = 41) -> None:
+    def __init__(self, scene, nx: int = 401, nt: int = 81) -> None:
         self.scene = scene
         self.grid = Grid1D.for_scene(scene, nx, nt)
+        tt, xx = np.meshgrid(self.grid.t, self.grid.x, indexing="ij")
+        self.exact = scene.exact(xx, tt)  # computed once, reused at every validation
 
     def __call__(self, net) -> dict[str, float]:
-        scalars, _ = error_metrics(predict_fields(net, self.scene, self.grid), net.outputs)
+        scalars, _ = error_metrics(predict_fields(net, self.scene, self.grid, self.exact), net.outputs)
         return {k.replace("_mean", ""): v for k, v in scalars.items() if k.endswith("_mean")}

@@ -8,6 +8,7 @@ continues in the right stage.
 from __future__ import annotations
 
 import math
+import time
 
 import lightning as L
 import torch
@@ -42,6 +43,10 @@ class PINNModule(L.LightningModule):
         self.evaluator = evaluator  # callable(net) -> dict of validation scalars (exact/reference error)
         self.history: list[dict] = []  # loss terms every log_every steps (also written to loss_history.csv)
         self.log_every = 50
+        # validation scalars with the training time spent so far (validation itself excluded): time-to-accuracy
+        self.val_history: list[dict] = []
+        self._train_clock = 0.0
+        self._clock_start: float | None = None
 
     # -- loss -----------------------------------------------------------------------------------------------
     def active_terms(self, points) -> list[str]:
@@ -84,6 +89,15 @@ class PINNModule(L.LightningModule):
 
     def on_fit_start(self) -> None:
         self.trainer.datamodule.to_device(self.device)
+
+    def on_train_batch_start(self, batch, batch_idx) -> None:
+        if self._clock_start is None:
+            self._clock_start = time.perf_counter()
+
+    def on_validation_start(self) -> None:
+        if self._clock_start is not None:  # pause the training clock
+            self._train_clock += time.perf_counter() - self._clock_start
+            self._clock_start = None
 
     def training_step(self, batch, batch_idx):
         dm = self.trainer.datamodule
@@ -151,6 +165,7 @@ class PINNModule(L.LightningModule):
             return
         with torch.no_grad():
             scalars = self.evaluator(self.net)
+        self.val_history.append({"step": self.global_step, "train_time_s": round(self._train_clock, 4), **scalars})
         if self.logger is not None:
             self.logger.log_metrics({f"val/{k}": float(v) for k, v in scalars.items()}, step=self.global_step)
 
@@ -172,7 +187,11 @@ class PINNModule(L.LightningModule):
     # -- checkpoint extras ----------------------------------------------------------------------------------
     def on_save_checkpoint(self, checkpoint: dict) -> None:
         checkpoint["loss_history"] = self.history
+        checkpoint["val_history"] = self.val_history
+        checkpoint["train_clock"] = self._train_clock + (time.perf_counter() - self._clock_start if self._clock_start else 0.0)
         checkpoint["outputs"] = list(self.net.outputs)
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
         self.history = list(checkpoint.get("loss_history", []))
+        self.val_history = list(checkpoint.get("val_history", []))
+        self._train_clock = float(checkpoint.get("train_clock", 0.0))

@@ -1,0 +1,64 @@
+"""Tiny 2D runs on the CPU: every output of the contract exists, parses and is consistent."""
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from avalanche_pinn.config import ConfigError
+from avalanche_pinn.pipeline import train
+from conftest import compose
+
+TINY_2D = ["data=paper2d", "loss=paper2d", "optim=paper2d", "trainer=cpu2d", "trainer.epochs=20", "trainer.lbfgs_steps=3",
+           "data.n_collocation=256", "data.n_ic=256", "data.n_bc=64", "model.width=16", "model.depth=2",
+           "trainer.val_every=10", "trainer.ckpt_every=10", "trainer.log_every=5", "trainer.progress_bar=false",
+           "reference.dx=0.02", "reference.n_snapshots=5", "reference.progress=false"]
+
+
+def test_tiny_c4_run_writes_every_output(tmp_path):
+    metrics = train(compose(["case=c4", *TINY_2D]), tmp_path)
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    assert on_disk["status"] == "ok" and on_disk["epochs"] == 23
+    for key in ("rmse_h_global_m", "iou_mean", "wetted_area_final_m2", "wetted_area_ref_final_m2",
+                "area_excess_pct", "volume_ratio_final"):
+        assert np.isfinite(on_disk[key]), key
+    assert on_disk["wetted_area_ref_final_m2"] > 0.01
+    fields = np.load(tmp_path / "fields.npz")
+    nt, nx, ny = len(fields["t"]), len(fields["x"]), len(fields["y"])
+    assert (nx, ny) == (60, 40)
+    for k in ("h", "u", "v"):
+        assert fields[k].shape == (nt, nx, ny) and np.isfinite(fields[k]).all()
+    assert (fields["h"] >= 0).all()  # softplus on h
+    history = pd.read_csv(tmp_path / "loss_history.csv")
+    assert {"loss_pde", "loss_ic", "loss_bc", "loss_data"} <= set(history.columns)
+    summary = pd.read_csv(tmp_path / "summary.csv")
+    assert list(summary["case"]) == ["c4"] and "mean_iou_pct" in summary
+    series = pd.read_csv(tmp_path / "time_series.csv")
+    assert {"rmse_h_m", "iou", "volume_ratio", "h_max", "mean_speed", "centroid_x", "runout_x"} <= set(series.columns)
+    for name in ("profiles", "contours", "footprint", "diagnostics", "error_vs_time", "loss_history"):
+        assert (tmp_path / "figures" / f"{name}.png").stat().st_size > 1000, name
+    info = json.loads((tmp_path / "run_info.json").read_text())
+    assert info["observations"]["n"] == 10 and "synthetic" in info["observations"]["origin"]
+
+
+def test_strip_scene_has_no_data_term(tmp_path):
+    overrides = [o for o in TINY_2D if not o.startswith("loss=")]
+    train(compose(["case=pseudo2d_15", *overrides]), tmp_path)
+    columns = set(pd.read_csv(tmp_path / "loss_history.csv").columns)
+    assert "loss_data" not in columns
+    assert json.loads((tmp_path / "metrics.json").read_text())["volume_ratio_final"] > 0
+
+
+def test_min_data_points_per_profile(tmp_path):
+    metrics = train(compose(["case=c4", *TINY_2D, "data.obs_per_profile=3", "trainer.epochs=2", "trainer.lbfgs_steps=0",
+                             "evaluation.figures=false"]), tmp_path)
+    assert json.loads((tmp_path / "run_info.json").read_text())["observations"]["n"] == 6
+    assert metrics["status"] == "ok"
+
+
+def test_bad_observation_file_names_the_row(tmp_path):
+    bad = tmp_path / "obs.csv"
+    bad.write_text("x,y,t,h\n0.0,0.0,0.95,0.01\n0.1,0.0,0.95,-0.002\n")
+    with pytest.raises(ConfigError, match=r"obs.csv.*row 2"):
+        train(compose(["case=c4", *TINY_2D, f"data.observations={bad}"]), tmp_path / "run")
+    assert not (tmp_path / "run" / "metrics.json").exists()

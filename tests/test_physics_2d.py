@@ -1,0 +1,90 @@
+"""2D residuals against finite differences on an analytic field, including the sgn and u/|U| terms."""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from avalanche_pinn.models import derivatives
+from avalanche_pinn.models.mlp import MLP
+from avalanche_pinn.physics import sh2d
+
+C = sh2d.Constants2D(g_x=9.81 * math.sin(0.26), g_y=0.0, g_z=9.81 * math.cos(0.26), tan_delta=math.tan(0.49),
+                     sin_phi=math.sin(0.42), velocity_smoothing=1e-9, shear_smoothing=1e-9)
+
+
+def fields(x, y, t, lib):
+    h = 0.05 + 0.02 * lib.sin(3 * x) * lib.cos(2 * y) * lib.exp(-t)
+    u = 0.6 * lib.sin(2 * x + y) + 0.3 * t
+    v = 0.4 * lib.cos(x - 3 * y) - 0.1
+    return h, u, v
+
+
+def expected(x, y, t, s=1e-6):
+    f = lambda xx, yy, tt: fields(xx, yy, tt, np)
+    d = lambda q, axis: ((q(*(a + s * (i == axis) for i, a in enumerate((x, y, t))))
+                          - q(*(a - s * (i == axis) for i, a in enumerate((x, y, t))))) / (2 * s))
+    hh = lambda *a: f(*a)[0]
+    hu = lambda *a: f(*a)[0] * f(*a)[1]
+    hv = lambda *a: f(*a)[0] * f(*a)[2]
+    F = lambda *a: f(*a)[0] * f(*a)[1] ** 2 + 0.5 * C.g_z * f(*a)[0] ** 2
+    G = lambda *a: f(*a)[0] * f(*a)[2] ** 2 + 0.5 * C.g_z * f(*a)[0] ** 2
+    huv = lambda *a: f(*a)[0] * f(*a)[1] * f(*a)[2]
+    h, u, v = f(x, y, t)
+    speed = np.sqrt(u**2 + v**2)
+    u_y = d(lambda *a: f(*a)[1], 1)
+    v_x = d(lambda *a: f(*a)[2], 0)
+    s_x = C.g_x * h - u / speed * h * C.g_z * C.tan_delta - h * np.sign(u_y) * C.sin_phi * C.g_z * d(hh, 1)
+    s_y = C.g_y * h - v / speed * h * C.g_z * C.tan_delta - h * np.sign(v_x) * C.sin_phi * C.g_z * d(hh, 0)
+    mass = d(hh, 2) + d(hu, 0) + d(hv, 1)
+    rx = d(hu, 2) + d(F, 0) + d(huv, 1) - s_x
+    ry = d(hv, 2) + d(huv, 0) + d(G, 1) - s_y
+    away = (np.abs(u_y) > 0.05) & (np.abs(v_x) > 0.05) & (speed > 0.05)
+    return {"mass": mass, "x_momentum": rx, "y_momentum": ry}, away
+
+
+def test_2d_residuals_match_finite_differences_away_from_the_kinks():
+    rng = np.random.default_rng(0)
+    x, y, t = rng.uniform(-1, 1, 300), rng.uniform(-1, 1, 300), rng.uniform(0, 1, 300)
+    ref, away = expected(x, y, t)
+    assert away.sum() > 100
+    tx, ty, tt = (torch.tensor(a, requires_grad=True) for a in (x, y, t))
+    h, u, v = fields(tx, ty, tt, torch)
+    def g(q, a):
+        (d,) = torch.autograd.grad(q.sum(), a, retain_graph=True, allow_unused=True)
+        return torch.zeros_like(a) if d is None else d
+    f = sh2d.Fields2D(h, u, v, g(h, tx), g(h, ty), g(h, tt), g(u, tx), g(u, ty), g(u, tt), g(v, tx), g(v, ty), g(v, tt))
+    res = sh2d.residuals(f, C)
+    for name, value in res.items():
+        np.testing.assert_allclose(value.detach().numpy()[away], ref[name][away], atol=1e-6, err_msg=name)
+
+
+def test_regularised_terms_are_finite_at_rest_and_dry():
+    zero = torch.zeros(4, requires_grad=True)
+    f = sh2d.Fields2D(*(zero * 1.0 for _ in range(12)))
+    c = sh2d.Constants2D(1.0, 0.0, 9.0, 0.5, 0.4)
+    res = sh2d.residuals(f, c)
+    total = sum(r.square().sum() for r in res.values())
+    (grad,) = torch.autograd.grad(total, zero)
+    assert all(torch.isfinite(r).all() for r in res.values()) and torch.isfinite(grad).all()
+
+
+@pytest.mark.parametrize("width", [1e-1, 1e-2, 1e-3])
+def test_basal_direction_converges_to_the_unit_vector(width):
+    u = torch.tensor([0.3, -1.0, 0.0])
+    v = torch.tensor([0.4, 0.0, 2.0])
+    c = sh2d.Constants2D(0, 0, 1, 1, 1, velocity_smoothing=width)
+    dx, dy = sh2d.basal_direction(u, v, c)
+    exact = torch.stack([u, v]) / torch.sqrt(u**2 + v**2)
+    assert float((torch.stack([dx, dy]) - exact).abs().max()) < width
+
+
+def test_2d_derivative_strategies_agree_to_round_off():
+    torch.manual_seed(0)
+    net = MLP([-0.4, -0.4, 0], [0.8, 0.4, 0.95], ["h", "u", "v"], 16, 3, "softplus").double()
+    coords = torch.rand(200, 3, dtype=torch.float64) * torch.tensor([1.2, 0.8, 0.95]) + torch.tensor([-0.4, -0.4, 0])
+    c = sh2d.Constants2D(2.5, 0.0, 9.5, 0.53, 0.41)
+    results = {s: derivatives.residuals_2d(net, c, coords, s) for s in derivatives.STRATEGIES}
+    for res in results.values():
+        for name, value in res.items():
+            torch.testing.assert_close(value, results["per_flux"][name], atol=1e-12, rtol=1e-10)
