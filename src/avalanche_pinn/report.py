@@ -157,7 +157,9 @@ def collect(sweep_dir: str | Path):
             status = metrics.pop("status", "failed")
             reason = metrics.pop("reason", None)
             row.update({"status": "ok" if status == "ok" else "failed", "reason": reason})
-            row.update({k: v for k, v in metrics.items() if not isinstance(v, (dict, list))})
+            for k, v in metrics.items():  # an override of the same name (e.g. case) keeps its column
+                if not isinstance(v, (dict, list)):
+                    row.setdefault(k, v)
         else:
             row.update({"status": "missing",
                         "reason": "no metrics.json (the job crashed, had a config error, or is still running)"})
