@@ -359,3 +359,29 @@ def test_case_configs_match_the_paper_table():
         assert c["profile_times_s"] == [float(v) for v in row["profile_times_s"].split(";")]
         assert c["contour_times_s"] == [float(v) for v in row["contour_times_s"].split(";")]
         assert np.allclose(np.array(c["observation_points_m"]), pts[["x_cm", "y_cm"]].to_numpy() / 100.0)
+
+
+def test_strip_matches_the_1d_solver():
+    """The strip is uniform in y, so the 2D solver must reproduce the 1D solver run on the same dimensional
+    equations (eps = 1 and time in units of 1/sqrt(g): t' = t sqrt(g), u' = u / sqrt(g); local friction)."""
+    from types import SimpleNamespace
+
+    import yaml
+
+    from avalanche_pinn.reference.solver1d import solve_1d
+
+    c = yaml.safe_load((ROOT / "conf/case/pseudo2d_20.yaml").read_text())["case"]
+    scene = build_scene2d(c)
+    r2 = solve_2d(scene, settings(dx=0.01, n_snapshots=2))
+    assert np.all(r2.h == r2.h[:, :, :1])  # uniform in y to the last bit
+    sg = math.sqrt(scene.g)
+    s1 = SimpleNamespace(zeta=scene.zeta, delta=scene.delta, eps=1.0, x_min=scene.x_min, x_max=scene.x_max,
+                         t_max=scene.t_max * sg, friction_direction="local", H0=scene.H0,
+                         initial_depth=lambda x: scene.initial_depth(x, 0.0 * x))
+    r1 = solve_1d(s1, ReferenceSettings.from_config(dict(dx_1d=0.01, progress=False, n_snapshots=2)))
+    h2 = r2.h[-1][:, 0]
+    assert np.allclose(r1.x, r2.grid.x)
+    err = np.abs(h2 - r1.h[-1]).sum() / np.abs(r1.h[-1]).sum()
+    assert err < 0.01, err  # measured 0.26 %: only the time steps differ (2D: CFL on (|u|+c)/dx + c/dy)
+    wet = r1.h[-1] > scene.wet_threshold
+    assert np.abs(r2.u[-1][:, 0] - r1.u[-1] * sg)[wet].max() < 0.02  # m/s; measured 0.003
