@@ -133,6 +133,8 @@ def test_wet_box_equals_whole_domain():
     b = solve_2d(scene, settings(dx=0.02, wet_box=False))
     assert np.array_equal(a.h, b.h) and np.array_equal(a.u, b.u)
     assert a.stats["cells_updated"] < b.stats["cells_updated"]
+    c = solve_2d(scene, settings(dx=0.02, threads=2))
+    assert np.array_equal(a.h, c.h) and np.array_equal(a.v, c.v)
 
 
 @pytest.mark.parametrize("over", [dict(order=1), dict(earth_pressure="active_passive", stopping="none", order=1,
