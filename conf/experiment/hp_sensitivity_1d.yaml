@@ -30,9 +30,9 @@ hp:
   sweep:
     paper: {cases: "sh1d_decoupled_h,sh1d_decoupled_u,sh1d_coupled", axes: "lr,width,depth,n_collocation,epochs", levels: "'0','1','2','3','4'", seeds: "0,1,2"}
     smoke: {cases: "sh1d_decoupled_h,sh1d_coupled", axes: "lr,width", levels: "'0','1'", seeds: "0,1"}
+# the sweep folder (conf/hydra/default.yaml reads it)
+sweep_dir: multirun/hp_sensitivity_1d_${scale}/${now:%Y-%m-%d_%H-%M-%S}
 hydra:
-  sweep:
-    dir: multirun/hp_sensitivity_1d_${scale}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     params:
       +experiment/scale/hp_sensitivity_1d: ${scale}

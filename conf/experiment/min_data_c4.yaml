@@ -14,9 +14,9 @@ min_data:
   sweep:
     paper: {n: "range(1,21)", seeds: "0,1,2"}
     smoke: {n: "1,5", seeds: "0,1"}
+# the sweep folder (conf/hydra/default.yaml reads it)
+sweep_dir: multirun/min_data_c4_${scale}/${now:%Y-%m-%d_%H-%M-%S}
 hydra:
-  sweep:
-    dir: multirun/min_data_c4_${scale}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     params:
       +experiment/scale/min_data_c4: ${scale}

@@ -14,9 +14,9 @@ scale: smoke            # smoke | paper
 objective: rmse_h_mean  # the metrics.json key train.py returns to the sweeper
 optuna:
   trials: {paper: 40, smoke: 3}
+# the sweep folder (conf/hydra/default.yaml reads it)
+sweep_dir: multirun/optuna_1d_${scale}/${now:%Y-%m-%d_%H-%M-%S}
 hydra:
-  sweep:
-    dir: multirun/optuna_1d_${scale}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     direction: minimize
     study_name: optuna_1d_${scale}

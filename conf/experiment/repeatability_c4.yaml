@@ -10,9 +10,9 @@ defaults:
 scale: smoke            # smoke | paper
 repeatability:
   seeds: {paper: "0,1,2", smoke: "0,1"}
+# the sweep folder (conf/hydra/default.yaml reads it)
+sweep_dir: multirun/repeatability_c4_${scale}/${now:%Y-%m-%d_%H-%M-%S}
 hydra:
-  sweep:
-    dir: multirun/repeatability_c4_${scale}/${now:%Y-%m-%d_%H-%M-%S}
   sweeper:
     params:
       +experiment/scale/repeatability_c4: ${scale}

@@ -26,9 +26,9 @@ transfer:
     c4: ${transfer.source_dir}
     c2: multirun/transfer_c4_c2_${scale}/${now:%Y-%m-%d_%H-%M-%S}
 init_from: ${transfer.inits.${transfer.init}}
+# the sweep folder (conf/hydra/default.yaml reads it)
+sweep_dir: ${transfer.sweep_dirs.${case.name}}
 hydra:
-  sweep:
-    dir: ${transfer.sweep_dirs.${case.name}}
   sweeper:
     params:
       +experiment/scale/transfer_c4_c2: ${scale}

@@ -1,8 +1,10 @@
-# Where runs and sweeps write. Single runs: outputs/<case>/<timestamp>; sweeps: multirun/<date>/<time>/<job>.
+# Where runs and sweeps write. Single runs: outputs/<case>/<timestamp>; sweeps: multirun/<date>/<time>/<job>, or the
+# top-level key sweep_dir where an experiment preset sets one (this file is merged after the preset, so a preset's own
+# hydra.sweep.dir would be overwritten).
 run:
   dir: outputs/${case.name}/${now:%Y-%m-%d_%H-%M-%S}
 sweep:
-  dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  dir: ${oc.select:sweep_dir,'multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}'}
   subdir: ${hydra.job.num}
 job:
   chdir: false
