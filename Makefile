@@ -4,6 +4,9 @@
 PYTHON ?= python3
 VENV ?= .venv
 TORCH_SPEC ?= torch==2.13.0
+# `make train` runs the coupled 1D verification with our fast preset (minutes on 2 CPU cores);
+# `make train TRAIN_ARGS="case=c4 experiment=c4_cpu"` or plain `python train.py ...` for anything else.
+TRAIN_ARGS ?= experiment=sh1d_fast
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
@@ -19,7 +22,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 train: install
-	$(PY) train.py $(ARGS)
+	$(PY) train.py $(TRAIN_ARGS) $(ARGS)
 
 test: install
 	$(PY) -m pytest -m "not slow" -q $(ARGS)

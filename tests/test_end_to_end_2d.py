@@ -62,3 +62,29 @@ def test_bad_observation_file_names_the_row(tmp_path):
     with pytest.raises(ConfigError, match=r"obs.csv.*row 2"):
         train(compose(["case=c4", *TINY_2D, f"data.observations={bad}"]), tmp_path / "run")
     assert not (tmp_path / "run" / "metrics.json").exists()
+
+
+def test_envelope_collocation_lands_where_the_material_is(tmp_path):
+    from avalanche_pinn.data.datamodule import PointsDataModule
+    from avalanche_pinn.data.envelope import SpaceTimeEnvelope
+    from avalanche_pinn.reference.api import load_or_compute
+    from avalanche_pinn.scenes import build_scene
+
+    cfg = compose(["case=c4", *TINY_2D])
+    scene = build_scene(cfg.case)
+    ref = load_or_compute(scene, cfg.reference)
+    envelope = SpaceTimeEnvelope.from_reference(ref, scene.wet_threshold, 0.02)
+    assert 0.0 < envelope.fraction() < 0.5  # most of space-time is dry
+    dm = PointsDataModule(scene, 4000, 100, 10, seed=0, time_distribution="beta", envelope=envelope,
+                          envelope_fraction=0.9, ic_focus_fraction=0.5)
+    dm.setup("fit")
+    inside = envelope.contains(dm.points.collocation).float().mean()
+    assert inside > 0.9
+    r2 = dm.points.ic[:, 0] ** 2 + dm.points.ic[:, 1] ** 2
+    assert (r2 < scene.R0**2).float().mean() > 0.05  # ~10 % here vs 0.8 % for uniform IC points
+
+
+def test_tiny_c4_run_with_the_cpu_preset_settings(tmp_path):
+    overrides = ["experiment=c4_cpu", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))]]
+    metrics = train(compose(overrides), tmp_path)
+    assert metrics["status"] == "ok"

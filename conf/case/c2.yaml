@@ -1,4 +1,11 @@
 # @package _global_
+# The paper's 2D training settings are the defaults (Table training_2d): trainer=paper is 500,000 Adam epochs +
+# 1,000 L-BFGS steps, for a GPU. On a CPU use a preset, e.g. `python train.py experiment=c4_cpu`.
+defaults:
+  - override /data: paper2d
+  - override /loss: paper2d
+  - override /optim: paper2d
+  - override /trainer: paper
 # Maeno et al. (2013) cylinder collapse, case C2 (paper Table cases_2d): 1.0 kg released at rest on a
 # 15 deg plane; SI units. Pile of radius R0 centred at the origin.
 case:

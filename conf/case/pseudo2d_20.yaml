@@ -1,4 +1,9 @@
 # @package _global_
+# Appendix B: no sparse data (w_data = 0); otherwise the paper's 2D settings.
+defaults:
+  - override /data: paper2d
+  - override /optim: paper2d
+  - override /trainer: paper
 # The paper's pseudo-2D strip (Appendix B) on a 20 deg plane: a parabolic ridge uniform in y,
 #   h(x, y, 0) = H0 (1 - ((x - x_c) / half_width)^2)_+,   x_c = 0.40 m, H0 = 0.085 m, t_max = 0.55 s.
 # The paper gives neither the ridge's half-width nor the domain. Chosen here (see docs/reference.md):

@@ -11,3 +11,10 @@ beta_b: 3.0
 # 2D only: sparse deposit data file (x, y, t, h) or null; N points per profile for the minimum-data study
 observations: null
 obs_per_profile: null
+# 2D: where collocation points go: domain (the paper: uniform over the ~99 % dry domain) | envelope (a share
+# envelope_fraction inside the reference's wetted space-time region dilated by envelope_margin_m, the rest uniform)
+collocation_region: domain
+envelope_fraction: 0.9
+envelope_margin_m: 0.02
+# 2D: share of IC points drawn in a box of +-2 R0 around the initial mass (0: uniform, the paper)
+ic_focus_fraction: 0.0

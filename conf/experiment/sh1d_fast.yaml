@@ -7,13 +7,14 @@ defaults:
 case:
   name: sh1d_coupled
 data:
-  n_collocation: 2000
+  n_collocation: 3000
   n_ic: 1000
   n_bc: 500
   resample_every: 0
 trainer:
   epochs: 2000
-  lbfgs_steps: 3000
+  # L-BFGS on a fixed point set overfits it after ~1,000 steps (the exact-solution error rises again)
+  lbfgs_steps: 1000
   val_every: 100
   ckpt_every: 1000
   log_every: 50

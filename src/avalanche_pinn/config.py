@@ -54,8 +54,19 @@ class DataConfig:
     beta_b: float = 3.0
     observations: str | None = None
     obs_per_profile: int | None = None
+    collocation_region: str = "domain"
+    envelope_fraction: float = 0.9
+    envelope_margin_m: float = 0.02
+    ic_focus_fraction: float = 0.0
 
     def __post_init__(self):
+        _require(self.collocation_region in ("domain", "envelope"),
+                 f"data.collocation_region={self.collocation_region!r}: expected domain|envelope")
+        for k in ("envelope_fraction", "ic_focus_fraction"):
+            _number("data", k, getattr(self, k))
+            _require(0 <= getattr(self, k) <= 1, f"data.{k}={getattr(self, k)} must be in [0, 1]")
+        _number("data", "envelope_margin_m", self.envelope_margin_m)
+        _require(self.envelope_margin_m >= 0, f"data.envelope_margin_m={self.envelope_margin_m} must be >= 0")
         if self.obs_per_profile is not None:
             _number("data", "obs_per_profile", self.obs_per_profile, int)
             _require(self.obs_per_profile >= 1, f"data.obs_per_profile={self.obs_per_profile} must be >= 1 (or null)")

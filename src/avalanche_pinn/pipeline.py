@@ -15,7 +15,7 @@ import lightning as L
 import numpy as np
 import pandas as pd
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint, TQDMProgressBar
+from lightning.pytorch.callbacks import ModelCheckpoint, OnExceptionCheckpoint, TQDMProgressBar
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
@@ -23,6 +23,7 @@ from . import io
 from .config import ConfigError, validate
 from .data.datamodule import PointsDataModule
 from .evaluation import figures
+from .data.envelope import SpaceTimeEnvelope
 from .data.observations import build_observations
 from .evaluation import evaluate2d, figures2d
 from .evaluation.evaluate1d import Evaluator1D, Grid1D, error_metrics, predict_fields
@@ -108,6 +109,12 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         # the 1D BC constrains h only, so a scene without an h output has no BC term
         n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs, observations=observations,
     )
+    if scene.dimension == 2 and cfg.data.collocation_region == "envelope":
+        datamodule.envelope = SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold,
+                                                               float(cfg.data.envelope_margin_m))
+        datamodule.envelope_fraction = float(cfg.data.envelope_fraction)
+        log.info("collocation envelope covers %.1f %% of space-time", 100 * datamodule.envelope.fraction())
+    datamodule.ic_focus_fraction = float(cfg.data.ic_focus_fraction)
     evaluator = Evaluator1D(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt)) if scene.dimension == 1 else Evaluator2D(scene, reference)
     module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps, evaluator=evaluator)
     module.log_every = int(cfg.trainer.log_every)
@@ -117,7 +124,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     checkpoint = ModelCheckpoint(dirpath=ckpt_dir, filename="step{step}", save_last=True, save_top_k=1,
                                  every_n_train_steps=int(cfg.trainer.ckpt_every), auto_insert_metric_name=False)
     logger = TensorBoardLogger(save_dir=str(run_dir), name="tb", version="", default_hp_metric=False)
-    callbacks = [checkpoint]
+    # Ctrl-C (or any exception) mid-training still leaves a resumable last.ckpt
+    callbacks = [checkpoint, OnExceptionCheckpoint(dirpath=ckpt_dir, filename="last")]
     if cfg.trainer.progress_bar:
         callbacks.append(TQDMProgressBar(refresh_rate=max(1, int(cfg.trainer.log_every))))
     trainer = L.Trainer(
@@ -129,12 +137,18 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         enable_model_summary=False, default_root_dir=str(run_dir),
     )
     logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
+    # Until it ends, the run folder says so: a killed run never leaves (or keeps) a metrics.json claiming success.
+    io.write_json(run_dir / "metrics.json", {"case": scene.name, "status": "running"})
     train_started = time.perf_counter()
     status, reason = "ok", None
     try:
         trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path)
     except NonFiniteLossError as err:
         status, reason = "failed", str(err)
+    except (KeyboardInterrupt, SystemExit):  # Lightning turns Ctrl-C into sys.exit(1) after saving last.ckpt
+        _failed(run_dir, scene.name, f"interrupted at step {trainer.global_step}: resume with ckpt_path=last "
+                f"hydra.run.dir={run_dir}", epochs=int(trainer.global_step))
+        raise
     train_time = time.perf_counter() - train_started
     if trainer.interrupted and status == "ok":
         status, reason = "failed", "interrupted (resume with ckpt_path=last and the same hydra.run.dir)"

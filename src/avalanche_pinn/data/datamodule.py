@@ -41,7 +41,7 @@ class PointsDataModule(L.LightningDataModule):
     def __init__(self, scene, n_collocation: int, n_ic: int, n_bc: int, seed: int, resample_every: int = 0,
                  time_distribution: str = "uniform", beta_a: float = 1.0, beta_b: float = 3.0,
                  steps_per_epoch: int = 1000, n_ic_needed: bool = True, n_bc_needed: bool = True,
-                 observations=None) -> None:
+                 observations=None, envelope=None, envelope_fraction: float = 0.9, ic_focus_fraction: float = 0.0) -> None:
         super().__init__()
         self.scene = scene
         self.n_collocation = n_collocation
@@ -58,6 +58,11 @@ class PointsDataModule(L.LightningDataModule):
         self.resample_count = 0
         # (N, d + 2) array of observation coordinates (space..., t) and depth h, or None
         self.observations = observations
+        # 2D: where material can be, a SpaceTimeEnvelope; `envelope_fraction` of the collocation points go there
+        self.envelope = envelope
+        self.envelope_fraction = envelope_fraction if envelope is not None else 0.0
+        # 2D: fraction of the IC points drawn in a box around the initial mass (where the IC has structure)
+        self.ic_focus_fraction = ic_focus_fraction
 
     # -- sampling -------------------------------------------------------------------------------------------
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
@@ -97,7 +102,30 @@ class PointsDataModule(L.LightningDataModule):
         return coords
 
     def sample_collocation(self) -> torch.Tensor:
-        return torch.stack([*self._space(self.n_collocation), self._times(self.n_collocation)], dim=1)
+        n_inside = int(round(self.envelope_fraction * self.n_collocation))
+        spread = torch.stack([*self._space(self.n_collocation - n_inside), self._times(self.n_collocation - n_inside)], dim=1)
+        if not n_inside:
+            return spread
+        # rejection sampling: candidates from the same space-time distribution, kept where the envelope is wet
+        kept = []
+        count = 0
+        while count < n_inside:
+            cand = torch.stack([*self._space(4 * n_inside), self._times(4 * n_inside)], dim=1)
+            cand = cand[self.envelope.contains(cand)]
+            kept.append(cand)
+            count += len(cand)
+        return torch.cat([spread, torch.cat(kept)[:n_inside]])
+
+    def _ic_space(self, n: int) -> list[torch.Tensor]:
+        sc = self.scene
+        n_focus = int(round(self.ic_focus_fraction * n)) if sc.dimension == 2 else 0
+        space = self._space(n - n_focus)
+        if n_focus:
+            half = 2.0 * sc.R0
+            x = self._uniform(n_focus, max(sc.x_min, sc.x_c - half), min(sc.x_max, sc.x_c + half))
+            y = self._uniform(n_focus, max(sc.y_min, sc.y_c - half), min(sc.y_max, sc.y_c + half))
+            space = [torch.cat([space[0], x]), torch.cat([space[1], y])]
+        return space
 
     def _boundary(self, n: int) -> list[torch.Tensor]:
         """Points on the spatial boundary: the two ends in 1D, the four edges (by length) in 2D."""
@@ -118,7 +146,7 @@ class PointsDataModule(L.LightningDataModule):
         collocation = self.sample_collocation()
         ic = ic_h = bc = None
         if self.n_ic:
-            space = self._space(self.n_ic)
+            space = self._ic_space(self.n_ic)
             ic = torch.stack([*space, torch.zeros_like(space[0])], dim=1)
             ic_h = self.scene.initial_depth(*space).to(torch.float32)
         if self.n_bc:
@@ -139,6 +167,8 @@ class PointsDataModule(L.LightningDataModule):
     def to_device(self, device: torch.device) -> None:
         """Move points and generator to the training device (called once at fit start)."""
         device = torch.device(device)
+        if self.envelope is not None:
+            self.envelope = self.envelope.to(device)
         if device == self.device and self.points is not None:
             return
         state = self.generator.get_state() if self.generator is not None else None

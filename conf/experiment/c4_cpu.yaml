@@ -1,0 +1,21 @@
+# @package _global_
+# C4 on 2 CPU cores (python train.py experiment=c4_cpu): the paper's network and losses (w_data = 50, ten synthetic
+# deposit points), with collocation concentrated in the space-time envelope of the material (90 % of the points),
+# half of the IC points around the pile, forward-mode derivatives, a short Adam stage and L-BFGS.
+defaults:
+  - override /case: c4
+  - override /trainer: cpu2d
+data:
+  n_collocation: 8000
+  n_ic: 4000
+  n_bc: 1000
+  resample_every: 250
+  collocation_region: envelope
+  envelope_fraction: 0.9
+  ic_focus_fraction: 0.5
+trainer:
+  epochs: 3000
+  lbfgs_steps: 500
+  val_every: 250
+physics:
+  derivatives: forward

@@ -1,0 +1,53 @@
+"""Where material can be: a space-time envelope for concentrating collocation points (2D scenes are ~99 % dry).
+
+Built from the reference solution's wetted region (h > threshold at each snapshot), dilated by `margin_m` in space
+and taken as the union over neighbouring snapshots, so a point between two snapshots is covered by both.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+class SpaceTimeEnvelope:
+    def __init__(self, mask: np.ndarray, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> None:
+        self.mask = torch.as_tensor(mask, dtype=torch.bool)
+        self.x0, self.dx = float(x[0]), float(x[1] - x[0])
+        self.y0, self.dy = float(y[0]), float(y[1] - y[0])
+        self.t = torch.as_tensor(t, dtype=torch.float32)
+
+    @classmethod
+    def from_reference(cls, ref, threshold: float, margin_m: float) -> "SpaceTimeEnvelope":
+        wet = ref.h > threshold
+        cells = max(1, int(np.ceil(margin_m / ref.dx)))
+        dilated = wet.copy()
+        for axis in (1, 2):  # square dilation, one cell at a time along each axis
+            for _ in range(cells):
+                grown = dilated.copy()
+                grown[:, 1:] |= dilated[:, :-1] if axis == 1 else False
+                grown[:, :-1] |= dilated[:, 1:] if axis == 1 else False
+                if axis == 2:
+                    grown[:, :, 1:] |= dilated[:, :, :-1]
+                    grown[:, :, :-1] |= dilated[:, :, 1:]
+                dilated = grown
+        union = dilated.copy()
+        union[1:] |= dilated[:-1]
+        union[:-1] |= dilated[1:]
+        return cls(union, ref.x, ref.y, ref.t)
+
+    def to(self, device) -> "SpaceTimeEnvelope":
+        self.mask = self.mask.to(device)
+        self.t = self.t.to(device)
+        return self
+
+    def contains(self, coords: torch.Tensor) -> torch.Tensor:
+        """Boolean per point (x, y, t): inside the envelope at the nearest snapshot time."""
+        nx, ny = self.mask.shape[1], self.mask.shape[2]
+        i = ((coords[:, 0] - self.x0) / self.dx).round().long().clamp(0, nx - 1)
+        j = ((coords[:, 1] - self.y0) / self.dy).round().long().clamp(0, ny - 1)
+        k = torch.bucketize(coords[:, 2].contiguous(), (self.t[1:] + self.t[:-1]) / 2)
+        return self.mask[k, i, j]
+
+    def fraction(self) -> float:
+        """Share of the space-time grid inside the envelope."""
+        return float(self.mask.float().mean())
