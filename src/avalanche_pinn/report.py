@@ -332,9 +332,6 @@ def _setting_labels(frame) -> list[str]:
 def figure_sensitivity(frame, title: str = ""):
     """Rows: swept keys; columns: error metrics (mean +- std over seeds) and wall time. Lines: the other swept keys'
     settings (e.g. the case)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     ok = frame[frame["status"] == "ok"]
@@ -384,9 +381,6 @@ def figure_sensitivity(frame, title: str = ""):
 
 def figure_rmse_vs_n(frame):
     """Minimum-data study: error against N points per profile (2N in total), every seed and mean +- std."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     ok = frame[frame["status"] == "ok"]
@@ -410,9 +404,6 @@ def figure_rmse_vs_n(frame):
 
 def figure_seed_spread(frame):
     """Repeatability: each metric's value per seed (dots) and mean +- std, per setting of the other swept keys."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     import numpy as np
 
@@ -452,9 +443,6 @@ def figure_profiles_across_seeds(frame, sweep_dir: Path):
     """Repeatability: the runs' h profiles overlaid at a few times (1D: h(x); 2D: centreline y = 0 and cross-slope
     x = 0), with the exact (1D) or reference (2D, ``reference.npz``) solution dashed. Only for a sweep whose jobs
     differ by seed alone."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     import numpy as np
 
@@ -538,6 +526,39 @@ def draw_figures(frame, sweep_dir: str | Path) -> list[Path]:
             out.append(io.save_figure(fig_dir / name, fig))
             figs.close(fig)
     return out
+
+
+# ------------------------------------------------------------------------------------------------ for notebooks
+def repo_root(start: str | Path | None = None) -> Path:
+    """The project folder (holding conf/config.yaml) at or above ``start`` (default: the working directory)."""
+    here = Path(start or Path.cwd()).resolve()
+    for folder in (here, *here.parents):
+        if (folder / "conf" / "config.yaml").is_file():
+            return folder
+    return here
+
+
+def find_sweep(study: str, scale: str = "smoke", explicit: str | Path | None = None, root: str | Path | None = None) -> Path:
+    """The sweep folder a study notebook shows: ``explicit`` (e.g. $SWEEP_DIR) if given, else the newest timestamped
+    folder of ``multirun/<study>_<scale>/`` (the presets' ``sweep_dir``)."""
+    if explicit:
+        return Path(explicit)
+    parent = repo_root(root) / "multirun" / f"{study}_{scale}"
+    found = sorted(p for p in parent.glob("*") if p.is_dir() and p.name[:1].isdigit()) if parent.is_dir() else []
+    if not found:
+        raise FileNotFoundError(f"no sweep under {parent}: run `python train.py -m experiment={study} scale={scale}` "
+                                "first, or set SWEEP_DIR")
+    return found[-1]
+
+
+def load_summary(sweep_dir: str | Path):
+    """A sweep's summary.csv (aggregating the sweep first, figures included, when the file is absent)."""
+    import pandas as pd
+
+    path = Path(sweep_dir) / SUMMARY
+    if not path.is_file():
+        aggregate(sweep_dir)
+    return pd.read_csv(path)
 
 
 # ---------------------------------------------------------------------------------------------------- entry point
