@@ -15,7 +15,7 @@ import lightning as L
 import numpy as np
 import pandas as pd
 import torch
-from lightning.pytorch.callbacks import ModelCheckpoint, OnExceptionCheckpoint, TQDMProgressBar
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint, TQDMProgressBar
 from lightning.pytorch.loggers import TensorBoardLogger
 from omegaconf import DictConfig, OmegaConf
 
@@ -38,6 +38,20 @@ log = logging.getLogger(__name__)
 warnings.filterwarnings("ignore", message="Using ModelCheckpoint with manual optimization")
 warnings.filterwarnings("ignore", message=".*isinstance.treespec, LeafSpec.*")
 warnings.filterwarnings("ignore", message=".*does not have many workers.*")
+
+
+class SaveOnInterrupt(Callback):
+    """Ctrl-C or an error mid-training leaves a resumable last.ckpt (the state after the last completed step).
+
+    Lightning's OnExceptionCheckpoint would do this too, but it also turns every `fit(ckpt_path=None)` into a silent
+    resume from an existing last.ckpt; here a run resumes only when asked (ckpt_path=last)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+
+    def on_exception(self, trainer, pl_module, exception: BaseException) -> None:
+        if trainer.global_step > 0:
+            trainer.save_checkpoint(self.path)
 
 
 def _failed(run_dir: Path, case: str, reason: str, **extra) -> dict:
@@ -125,7 +139,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
                                  every_n_train_steps=int(cfg.trainer.ckpt_every), auto_insert_metric_name=False)
     logger = TensorBoardLogger(save_dir=str(run_dir), name="tb", version="", default_hp_metric=False)
     # Ctrl-C (or any exception) mid-training still leaves a resumable last.ckpt
-    callbacks = [checkpoint, OnExceptionCheckpoint(dirpath=ckpt_dir, filename="last")]
+    callbacks = [checkpoint, SaveOnInterrupt(ckpt_dir / "last.ckpt")]
     if cfg.trainer.progress_bar:
         callbacks.append(TQDMProgressBar(refresh_rate=max(1, int(cfg.trainer.log_every))))
     trainer = L.Trainer(
