@@ -90,15 +90,22 @@ def planned_jobs(sweep_dir: Path) -> list[list[str]] | int | None:
     from omegaconf import OmegaConf
 
     path = Path(sweep_dir) / "multirun.yaml"
-    if not path.is_file():
-        return None
     try:
-        cfg = OmegaConf.load(path)
+        if path.is_file():
+            cfg = OmegaConf.load(path)
+        else:  # only the basic sweeper writes multirun.yaml; others: a job's own config + hydra config
+            jobs = job_dirs(Path(sweep_dir)) if Path(sweep_dir).is_dir() else []
+            first = next((j / ".hydra" for j in jobs if (j / ".hydra" / "hydra.yaml").is_file()), None)
+            if first is None:
+                return None
+            cfg = OmegaConf.merge(OmegaConf.load(first / "config.yaml"), OmegaConf.load(first / "hydra.yaml"))
         sweeper = cfg.hydra.sweeper
         target = str(sweeper.get("_target_", ""))
         if not target.endswith("BasicSweeper"):
             n = sweeper.get("n_trials")
             return int(n) if n is not None else None
+        if not path.is_file():
+            return None
         from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
         from hydra.core.override_parser.overrides_parser import OverridesParser
 
