@@ -13,6 +13,7 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from omegaconf import OmegaConf
 
 from avalanche_pinn import report
+from avalanche_pinn.config import validate
 from conftest import CONF, ROOT
 
 FAST = ["evaluation.figures=false"]
@@ -101,6 +102,7 @@ def test_preset_composes_at_its_scale(overrides, n_jobs, case):
     assert cfg.scale == scale and scale in str(cfg.hydra.sweep.dir)
     for job in (jobs[0], jobs[-1]):
         resolved = job_config(job)
+        validate(resolved)  # every key the preset or its scale file sets still exists and is valid
         if case:
             assert resolved["case"]["name"] == case
         if scale == "smoke":

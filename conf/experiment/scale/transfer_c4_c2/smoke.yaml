@@ -7,7 +7,6 @@ trainer:
   ckpt_every: 50
   log_every: 10
   progress_bar: false
-optim:
   lbfgs_steps: 0
 data:
   n_collocation: 512
@@ -18,3 +17,5 @@ model:
   depth: 2
 evaluation:
   figures: false
+reference:
+  dx: 0.02              # a coarse finite-volume reference (paper scale: the default 0.005 m)
