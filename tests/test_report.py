@@ -206,3 +206,14 @@ def test_figures_skip_quietly_without_ok_jobs(tmp_path):
     write_job(sweep, 0, ["seed=0"], {"case": "c4", "status": "failed", "reason": "boom"})
     frame = report.aggregate(sweep)
     assert list(frame["status"]) == ["failed"] and not (sweep / report.FIGURES).exists()
+
+
+def test_named_job_folders_are_not_matched_to_the_plan(tmp_path):
+    # hydra.sweep.subdir=${hydra.job.override_dirname}: folders are not job numbers, so no job is reported unlaunched
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    write_multirun(sweep, ["model.width=8,16"])
+    write_job(sweep, "model.width=8", ["model.width=8"], ok_1d(0.1))
+    write_job(sweep, "model.width=16", ["model.width=16"], ok_1d(0.2))
+    frame = report.collect(sweep)
+    assert sorted(frame["model.width"]) == [8, 16] and (frame["status"] == "ok").all()

@@ -171,7 +171,8 @@ def collect(sweep_dir: str | Path):
             row.update({"status": "missing",
                         "reason": "no metrics.json (the job crashed, had a config error, or is still running)"})
         rows.append(row)
-    planned = planned_jobs(sweep_dir)
+    # planned jobs are matched by job number: only when the job folders are numbered (hydra.sweep.subdir's default)
+    planned = planned_jobs(sweep_dir) if all(name.isdigit() for name in seen) else None
     if isinstance(planned, list):
         for num, overrides in enumerate(planned):
             if str(num) not in seen:
