@@ -87,3 +87,33 @@ def test_override_typo_gets_hydras_message(tmp_path):
     out = run_train(["modle.width=3"], tmp_path / "run")
     assert out.returncode != 0
     assert "modle" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize("preset", ["trainer=paper", "trainer=cpu2d", "trainer=ddp", "experiment=c4_cpu",
+                                    "experiment=sh1d_fast", "reference=titan2d_like"])
+def test_presets_compose_and_validate(preset):
+    cfg = compose(["case=c4", preset] if preset.startswith(("trainer", "reference")) else [preset])
+    validate(cfg)
+    if preset == "trainer=ddp":
+        assert cfg.trainer.strategy == "ddp" and cfg.trainer.accelerator == "gpu"
+    if preset == "trainer=paper":
+        assert (cfg.trainer.epochs, cfg.trainer.lbfgs_steps) == (500000, 1000)
+
+
+@pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4"])
+def test_2d_scenes_compose_with_the_papers_settings(case):
+    cfg = compose([f"case={case}"])
+    validate(cfg)
+    assert (cfg.model.width, cfg.model.depth, cfg.model.h_transform) == (64, 5, "softplus")
+    assert (cfg.data.n_collocation, cfg.data.n_ic, cfg.data.n_bc, cfg.data.resample_every) == (50000, 5000, 4000, 500)
+    assert cfg.data.time_distribution == "beta" and (cfg.data.beta_a, cfg.data.beta_b) == (1.0, 3.0)
+    assert (cfg.loss.w_pde, cfg.loss.w_ic, cfg.loss.w_bc, cfg.loss.w_data) == (1.0, 1.0, 1.0, 50.0)
+    assert cfg.optim.scheduler == "plateau" and cfg.optim.plateau_patience == 5000
+    assert len(cfg.case.observation_points_m) == 10
+
+
+def test_2d_bad_values_are_config_errors():
+    with pytest.raises(ConfigError, match="H0_m"):
+        validate(compose(["case=c4", "case.H0_m=-1"]))
+    with pytest.raises(ConfigError, match="reference.cfl"):
+        validate(compose(["case=c4", "reference.cfl=1.5"]))

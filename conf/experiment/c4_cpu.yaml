@@ -19,3 +19,5 @@ trainer:
   val_every: 250
 physics:
   derivatives: forward
+model:
+  output_scaling: scene

@@ -4,3 +4,6 @@ depth: 5            # hidden layers
 activation: tanh
 # output transform of h: none (1D, as in the paper) | softplus (2D, enforces h >= 0)
 h_transform: none
+# 2D output scaling: none (the paper: outputs in SI units) | scene (h = H0 * out_h, u, v = sqrt(g_z H0) * out_u,v,
+# so the network works with O(1) numbers and a dry h is reached at a moderate negative pre-activation)
+output_scaling: none

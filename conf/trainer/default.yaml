@@ -6,6 +6,8 @@ lbfgs_steps: 0
 max_time: null
 accelerator: auto
 devices: 1
+# Lightning strategy: auto | ddp (see trainer=ddp)
+strategy: auto
 precision: 32
 # steps between validation against the exact/reference solution (logged as val/*)
 val_every: 1000

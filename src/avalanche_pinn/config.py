@@ -34,8 +34,10 @@ class ModelConfig:
     depth: int
     activation: str = "tanh"
     h_transform: str = "none"
+    output_scaling: str = "none"
 
     def __post_init__(self):
+        _require(self.output_scaling in ("none", "scene"), f"model.output_scaling={self.output_scaling!r}: expected none|scene")
         for k in ("width", "depth"):
             _number("model", k, getattr(self, k), int)
             _require(getattr(self, k) >= 1, f"model.{k}={getattr(self, k)} must be a positive integer")
@@ -122,6 +124,7 @@ class TrainerConfig:
     max_time: str | None = None
     accelerator: str = "auto"
     devices: Any = 1
+    strategy: str = "auto"
     precision: Any = 32
     val_every: int = 1000
     ckpt_every: int = 1000

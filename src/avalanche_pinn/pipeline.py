@@ -144,7 +144,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         callbacks.append(TQDMProgressBar(refresh_rate=max(1, int(cfg.trainer.log_every))))
     trainer = L.Trainer(
         max_steps=total_steps, max_epochs=-1, max_time=cfg.trainer.max_time,
-        accelerator=str(cfg.trainer.accelerator), devices=cfg.trainer.devices, precision=cfg.trainer.precision,
+        accelerator=str(cfg.trainer.accelerator), devices=cfg.trainer.devices, strategy=str(cfg.trainer.strategy),
+        precision=cfg.trainer.precision,
         logger=logger, callbacks=callbacks, enable_progress_bar=bool(cfg.trainer.progress_bar),
         val_check_interval=min(int(cfg.trainer.val_every), total_steps), check_val_every_n_epoch=None,
         num_sanity_val_steps=0, log_every_n_steps=1, inference_mode=False, deterministic=True,

@@ -160,8 +160,10 @@ class PointsDataModule(L.LightningDataModule):
     # -- Lightning hooks ------------------------------------------------------------------------------------
     def setup(self, stage: str | None = None) -> None:
         if self.points is None:
+            # under DDP every rank draws its own points
+            rank = self.trainer.global_rank if self.trainer is not None else 0
             self.generator = torch.Generator(device=self.device)
-            self.generator.manual_seed(self.seed)
+            self.generator.manual_seed(self.seed + 1_000_003 * rank)
             self.points = self._sample_all()
 
     def to_device(self, device: torch.device) -> None:

@@ -24,6 +24,7 @@ class MLP(nn.Module):
         width: int = 64,
         depth: int = 5,
         h_transform: str = "none",
+        output_scale: Sequence[float] | None = None,
     ) -> None:
         super().__init__()
         if h_transform not in ("none", "softplus"):
@@ -40,6 +41,10 @@ class MLP(nn.Module):
             nn.init.xavier_uniform_(layer.weight)
             nn.init.zeros_(layer.bias)
         self._softplus_index = self.outputs.index("h") if (h_transform == "softplus" and "h" in self.outputs) else None
+        # Physical scale of each output (e.g. H0 for h, sqrt(g H0) for u, v): the layers then work with O(1) numbers
+        scale = torch.ones(len(self.outputs)) if output_scale is None else torch.as_tensor(output_scale, dtype=torch.float32)
+        self.register_buffer("output_scale", scale)
+        self._scaled = output_scale is not None
 
     def forward(self, coords: torch.Tensor) -> torch.Tensor:
         a = (coords - self.centre) * self.inv_half_range
@@ -49,7 +54,7 @@ class MLP(nn.Module):
         if self._softplus_index is not None:
             i = self._softplus_index
             out = torch.cat([out[:, :i], F.softplus(out[:, i : i + 1]), out[:, i + 1 :]], dim=1)
-        return out
+        return out * self.output_scale if self._scaled else out
 
     def forward_with_tangents(self, coords: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Outputs (N, d_out) and their derivatives w.r.t. each input coordinate, (d_in, N, d_out).
@@ -74,6 +79,8 @@ class MLP(nn.Module):
             tangents = torch.cat(
                 [tangents[..., :i], tangents[..., i : i + 1] * torch.sigmoid(raw), tangents[..., i + 1 :]], dim=-1
             )
+        if self._scaled:
+            return out * self.output_scale, tangents * self.output_scale
         return out, tangents
 
     def n_parameters(self) -> int:

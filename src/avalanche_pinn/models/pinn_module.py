@@ -29,8 +29,12 @@ class PINNModule(L.LightningModule):
         self.automatic_optimization = False
         self.scene = scene
         outputs = getattr(scene, "outputs", ("h", "u", "v"))  # 2D scenes always learn (h, u, v)
+        scale = None
+        if model_cfg.get("output_scaling", "none") == "scene" and scene.dimension == 2:
+            velocity = math.sqrt(scene.g_z * scene.H0)  # gravity-wave speed of the initial mass
+            scale = [scene.H0 if name == "h" else velocity for name in outputs]
         self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
-                       str(model_cfg.get("h_transform", "none")))
+                       str(model_cfg.get("h_transform", "none")), output_scale=scale)
         self.strategy = str(physics_cfg["derivatives"])
         if scene.dimension == 1:
             self.constants = scene.constants(float(physics_cfg["sign_smoothing"]))
