@@ -88,3 +88,12 @@ def test_tiny_c4_run_with_the_cpu_preset_settings(tmp_path):
     overrides = ["experiment=c4_cpu", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))]]
     metrics = train(compose(overrides), tmp_path)
     assert metrics["status"] == "ok"
+
+
+def test_hard_ic_run_has_no_ic_term_and_keeps_the_pile_at_t0(tmp_path):
+    train(compose(["case=c4", *TINY_2D, "model.hard_ic=true", "model.output_scaling=scene"]), tmp_path)
+    columns = set(pd.read_csv(tmp_path / "loss_history.csv").columns)
+    assert "loss_ic" not in columns
+    fields = np.load(tmp_path / "fields.npz")
+    assert fields["t"][0] == 0.0
+    assert abs(fields["h"][0].max() - 0.215) < 1e-6

@@ -88,3 +88,32 @@ def test_2d_derivative_strategies_agree_to_round_off():
     for res in results.values():
         for name, value in res.items():
             torch.testing.assert_close(value, results["per_flux"][name], atol=1e-12, rtol=1e-10)
+
+
+@pytest.mark.parametrize("case", ["c4", "pseudo2d_15", "sh1d_coupled"])
+def test_hard_initial_condition_is_exact_and_its_tangents_match_autograd(case):
+    from avalanche_pinn.models.constraints import HardInitialCondition
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose([f"case={case}"]).case)
+    outputs = getattr(scene, "outputs", ("h", "u", "v"))
+    torch.manual_seed(0)
+    net = HardInitialCondition(MLP(scene.lower, scene.upper, outputs, 12, 2, "softplus"), scene, 0.05).double()
+    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
+    coords = lo + (hi - lo) * torch.rand(64, len(lo), dtype=torch.float64)
+    at_zero = coords.clone()
+    at_zero[:, -1] = 0
+    out = net(at_zero)
+    h0 = scene.initial_depth(*[at_zero[:, i] for i in range(len(lo) - 1)])
+    torch.testing.assert_close(out[:, outputs.index("h")], h0.to(out.dtype))
+    for k, name in enumerate(outputs):
+        if name != "h":
+            assert float(out[:, k].abs().max()) == 0.0
+    coords.requires_grad_(True)
+    value, tangents = net.forward_with_tangents(coords)
+    reverse = net(coords)
+    torch.testing.assert_close(value, reverse)
+    for k in range(len(outputs)):
+        (jac,) = torch.autograd.grad(reverse[:, k].sum(), coords, retain_graph=True)
+        torch.testing.assert_close(tangents[:, :, k].t(), jac)

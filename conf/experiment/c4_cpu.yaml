@@ -1,7 +1,7 @@
 # @package _global_
 # C4 on 2 CPU cores (python train.py experiment=c4_cpu): the paper's network and losses (w_data = 50, ten synthetic
 # deposit points), with collocation concentrated in the space-time envelope of the material (90 % of the points),
-# half of the IC points around the pile, forward-mode derivatives, a short Adam stage and L-BFGS.
+# the initial condition built into the output, scaled outputs, forward-mode derivatives, Adam then L-BFGS.
 defaults:
   - override /case: c4
   - override /trainer: cpu2d
@@ -21,3 +21,6 @@ physics:
   derivatives: forward
 model:
   output_scaling: scene
+  # the initial pile built into the output (exact at t = 0; no IC loss, no trivial attractor)
+  hard_ic: true
+  hard_ic_time: 0.05

@@ -7,3 +7,7 @@ h_transform: none
 # 2D output scaling: none (the paper: outputs in SI units) | scene (h = H0 * out_h, u, v = sqrt(g_z H0) * out_u,v,
 # so the network works with O(1) numbers and a dry h is reached at a moderate negative pre-activation)
 output_scaling: none
+# initial condition built into the output: h = (1 - tau) h0 + tau N_h, u = tau N_u, tau = 1 - exp(-t / hard_ic_time)
+# (scene time units); the IC loss then disappears. false: the paper's soft IC loss
+hard_ic: false
+hard_ic_time: 0.05

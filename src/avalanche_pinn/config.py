@@ -35,8 +35,11 @@ class ModelConfig:
     activation: str = "tanh"
     h_transform: str = "none"
     output_scaling: str = "none"
+    hard_ic: bool = False
+    hard_ic_time: float = 0.05
 
     def __post_init__(self):
+        _require(self.hard_ic_time > 0, f"model.hard_ic_time={self.hard_ic_time} must be > 0")
         _require(self.output_scaling in ("none", "scene"), f"model.output_scaling={self.output_scaling!r}: expected none|scene")
         for k in ("width", "depth"):
             _number("model", k, getattr(self, k), int)

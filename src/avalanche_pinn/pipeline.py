@@ -119,7 +119,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
         resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
         beta_a=float(cfg.data.beta_a), beta_b=float(cfg.data.beta_b),
-        steps_per_epoch=min(total_steps, 1000), n_ic_needed=float(cfg.loss.w_ic) > 0,
+        steps_per_epoch=min(total_steps, 1000),
+        n_ic_needed=float(cfg.loss.w_ic) > 0 and not cfg.model.get("hard_ic", False),  # hard IC: no IC points
         # the 1D BC constrains h only, so a scene without an h output has no BC term
         n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs, observations=observations,
     )

@@ -15,6 +15,7 @@ import torch
 
 from ..physics.sh2d import Constants2D
 from . import derivatives
+from .constraints import HardInitialCondition
 from .mlp import MLP
 
 
@@ -35,6 +36,9 @@ class PINNModule(L.LightningModule):
             scale = [scene.H0 if name == "h" else velocity for name in outputs]
         self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
                        str(model_cfg.get("h_transform", "none")), output_scale=scale)
+        self.hard_ic = bool(model_cfg.get("hard_ic", False))
+        if self.hard_ic:
+            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]))
         self.strategy = str(physics_cfg["derivatives"])
         if scene.dimension == 1:
             self.constants = scene.constants(float(physics_cfg["sign_smoothing"]))
@@ -54,7 +58,7 @@ class PINNModule(L.LightningModule):
 
     # -- loss -----------------------------------------------------------------------------------------------
     def active_terms(self, points) -> list[str]:
-        present = {"pde": True, "ic": points.ic is not None, "bc": points.bc is not None, "data": points.data is not None}
+        present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None, "data": points.data is not None}
         return [k for k, w in self.weights.items() if w > 0 and present[k]]
 
     def residuals(self, coords: torch.Tensor) -> dict[str, torch.Tensor]:
