@@ -217,3 +217,13 @@ def test_named_job_folders_are_not_matched_to_the_plan(tmp_path):
     write_job(sweep, "model.width=16", ["model.width=16"], ok_1d(0.2))
     frame = report.collect(sweep)
     assert sorted(frame["model.width"]) == [8, 16] and (frame["status"] == "ok").all()
+
+
+def test_callback_aggregates_train_sweeps_only(tmp_path):
+    sweep = make_grid_sweep_with_failures(tmp_path / "sweep")
+    callback = report.AggregateSweep(figures=False, jobs=["train"])
+    for name, expect in (("reference", False), ("train", True)):
+        config = OmegaConf.create({"hydra": {"job": {"name": name}, "sweep": {"dir": str(sweep)}}})
+        callback.on_multirun_start(config)
+        callback.on_multirun_end(config)
+        assert (sweep / report.SUMMARY).is_file() == expect

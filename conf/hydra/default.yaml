@@ -14,3 +14,4 @@ callbacks:
   aggregate_sweep:
     _target_: avalanche_pinn.report.AggregateSweep
     figures: true
+    jobs: [train]          # sweeps of train.py only (reference.py shares this file but writes no metrics.json)

@@ -608,18 +608,28 @@ class AggregateSweep(Callback):
     """Hydra callback: aggregate the sweep folder when the multirun ends, or when the process exits after an
     aborted sweep (a job that exits or raises stops Hydra's basic launcher before ``on_multirun_end``)."""
 
-    def __init__(self, figures: bool = True) -> None:
+    def __init__(self, figures: bool = True, jobs: tuple[str, ...] | list[str] | None = ("train",)) -> None:
         self.figures = bool(figures)
+        # the Hydra job names (entry-point scripts) whose sweeps are aggregated; None: all. reference.py shares
+        # conf/hydra/default.yaml but writes no metrics.json.
+        self.jobs = None if jobs is None else {str(j) for j in jobs}
         self._sweep_dir: Path | None = None
-        self._done = False
+        self._done = True
+
+    def _wanted(self, config) -> bool:
+        return self.jobs is None or str(config.hydra.job.name) in self.jobs
 
     def on_multirun_start(self, config, **kwargs) -> None:
+        if not self._wanted(config):
+            return
         self._sweep_dir = Path(str(config.hydra.sweep.dir))
         self._done = False
         _preload()  # importing at interpreter shutdown can fail ("can't register atexit after shutdown")
         atexit.register(self._at_exit)
 
     def on_multirun_end(self, config, **kwargs) -> None:
+        if not self._wanted(config):
+            return
         self._sweep_dir = Path(str(config.hydra.sweep.dir))
         self._run()
 
