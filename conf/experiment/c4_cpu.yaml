@@ -24,3 +24,5 @@ model:
   # the initial pile built into the output (exact at t = 0; no IC loss, no trivial attractor)
   hard_ic: true
   hard_ic_time: 0.05
+  # start dry: h = H0 softplus(-7) = 0.2 mm where nothing has arrived (zero bias gives 0.15 m everywhere)
+  h_bias_init: -7.0

@@ -11,3 +11,5 @@ output_scaling: none
 # (scene time units); the IC loss then disappears. false: the paper's soft IC loss
 hard_ic: false
 hard_ic_time: 0.05
+# initial bias of the h output (0: the paper's zero biases; negative: start from a dry domain)
+h_bias_init: 0.0

@@ -36,6 +36,7 @@ class ModelConfig:
     h_transform: str = "none"
     output_scaling: str = "none"
     hard_ic: bool = False
+    h_bias_init: float = 0.0
     hard_ic_time: float = 0.05
 
     def __post_init__(self):

@@ -25,6 +25,7 @@ class MLP(nn.Module):
         depth: int = 5,
         h_transform: str = "none",
         output_scale: Sequence[float] | None = None,
+        h_bias_init: float = 0.0,
     ) -> None:
         super().__init__()
         if h_transform not in ("none", "softplus"):
@@ -40,6 +41,10 @@ class MLP(nn.Module):
         for layer in self.layers:
             nn.init.xavier_uniform_(layer.weight)
             nn.init.zeros_(layer.bias)
+        if h_bias_init and "h" in self.outputs:
+            # a mostly dry domain: start from h ~ softplus(h_bias_init) (the paper starts from zero biases)
+            with torch.no_grad():
+                self.layers[-1].bias[self.outputs.index("h")] = h_bias_init
         self._softplus_index = self.outputs.index("h") if (h_transform == "softplus" and "h" in self.outputs) else None
         # Physical scale of each output (e.g. H0 for h, sqrt(g H0) for u, v): the layers then work with O(1) numbers
         scale = torch.ones(len(self.outputs)) if output_scale is None else torch.as_tensor(output_scale, dtype=torch.float32)

@@ -35,7 +35,8 @@ class PINNModule(L.LightningModule):
             velocity = math.sqrt(scene.g_z * scene.H0)  # gravity-wave speed of the initial mass
             scale = [scene.H0 if name == "h" else velocity for name in outputs]
         self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
-                       str(model_cfg.get("h_transform", "none")), output_scale=scale)
+                       str(model_cfg.get("h_transform", "none")), output_scale=scale,
+                       h_bias_init=float(model_cfg.get("h_bias_init", 0.0)))
         self.hard_ic = bool(model_cfg.get("hard_ic", False))
         if self.hard_ic:
             self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]))
