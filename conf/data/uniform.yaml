@@ -18,3 +18,6 @@ envelope_fraction: 0.9
 envelope_margin_m: 0.02
 # 2D: share of IC points drawn in a box of +-2 R0 around the initial mass (0: uniform, the paper)
 ic_focus_fraction: 0.0
+# volume constraint quadrature (used when loss.w_volume > 0): times per resample, midpoint grid nx x ny
+volume_times: 4
+volume_grid: [48, 32]

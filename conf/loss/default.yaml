@@ -3,3 +3,5 @@ w_pde: 1.0
 w_ic: 1.0
 w_bc: 1.0
 w_data: 0.0
+# 2D global volume constraint: mean over a few times of ((V(t) - V0) / V0)^2 (0: off, the paper)
+w_volume: 0.0

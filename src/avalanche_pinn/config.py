@@ -64,8 +64,12 @@ class DataConfig:
     envelope_fraction: float = 0.9
     envelope_margin_m: float = 0.02
     ic_focus_fraction: float = 0.0
+    volume_times: int = 4
+    volume_grid: tuple = (48, 32)
 
     def __post_init__(self):
+        _number("data", "volume_times", self.volume_times, int)
+        _require(self.volume_times >= 1, f"data.volume_times={self.volume_times} must be >= 1")
         _require(self.collocation_region in ("domain", "envelope"),
                  f"data.collocation_region={self.collocation_region!r}: expected domain|envelope")
         for k in ("envelope_fraction", "ic_focus_fraction"):
@@ -92,6 +96,7 @@ class LossConfig:
     w_ic: float
     w_bc: float
     w_data: float
+    w_volume: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):

@@ -130,6 +130,9 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         datamodule.envelope_fraction = float(cfg.data.envelope_fraction)
         log.info("collocation envelope covers %.1f %% of space-time", 100 * datamodule.envelope.fraction())
     datamodule.ic_focus_fraction = float(cfg.data.ic_focus_fraction)
+    if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0:
+        datamodule.volume_times = int(cfg.data.volume_times)
+        datamodule.volume_grid = tuple(int(n) for n in cfg.data.volume_grid)
     evaluator = Evaluator1D(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt)) if scene.dimension == 1 else Evaluator2D(scene, reference)
     module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps, evaluator=evaluator)
     module.log_every = int(cfg.trainer.log_every)

@@ -22,6 +22,7 @@ class PointSets:
     bc: torch.Tensor | None  # (N_bc, d+1) on the spatial boundary
     data: torch.Tensor | None = None  # (N_obs, d+1)
     data_h: torch.Tensor | None = None
+    volume: torch.Tensor | None = None  # (n_times, n_cells, d+1): midpoint-quadrature grids at a few times
 
 
 class _Steps(torch.utils.data.Dataset):
@@ -41,7 +42,8 @@ class PointsDataModule(L.LightningDataModule):
     def __init__(self, scene, n_collocation: int, n_ic: int, n_bc: int, seed: int, resample_every: int = 0,
                  time_distribution: str = "uniform", beta_a: float = 1.0, beta_b: float = 3.0,
                  steps_per_epoch: int = 1000, n_ic_needed: bool = True, n_bc_needed: bool = True,
-                 observations=None, envelope=None, envelope_fraction: float = 0.9, ic_focus_fraction: float = 0.0) -> None:
+                 observations=None, envelope=None, envelope_fraction: float = 0.9, ic_focus_fraction: float = 0.0,
+                 volume_times: int = 0, volume_grid: tuple[int, int] = (48, 32)) -> None:
         super().__init__()
         self.scene = scene
         self.n_collocation = n_collocation
@@ -63,6 +65,9 @@ class PointsDataModule(L.LightningDataModule):
         self.envelope_fraction = envelope_fraction if envelope is not None else 0.0
         # 2D: fraction of the IC points drawn in a box around the initial mass (where the IC has structure)
         self.ic_focus_fraction = ic_focus_fraction
+        # 2D global volume constraint: cell centres of a volume_grid quadrature at volume_times sampled times
+        self.volume_times = volume_times
+        self.volume_grid = tuple(volume_grid)
 
     # -- sampling -------------------------------------------------------------------------------------------
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
@@ -116,6 +121,24 @@ class PointsDataModule(L.LightningDataModule):
             count += len(cand)
         return torch.cat([spread, torch.cat(kept)[:n_inside]])
 
+    @property
+    def volume_cell_area(self) -> float:
+        sc = self.scene
+        return (sc.x_max - sc.x_min) * (sc.y_max - sc.y_min) / (self.volume_grid[0] * self.volume_grid[1])
+
+    def sample_volume_points(self) -> torch.Tensor | None:
+        if not self.volume_times or self.scene.dimension != 2:
+            return None
+        sc = self.scene
+        nx, ny = self.volume_grid
+        xs = sc.x_min + (torch.arange(nx, device=self.device) + 0.5) * (sc.x_max - sc.x_min) / nx
+        ys = sc.y_min + (torch.arange(ny, device=self.device) + 0.5) * (sc.y_max - sc.y_min) / ny
+        xx, yy = torch.meshgrid(xs, ys, indexing="ij")
+        times = self._times(self.volume_times)
+        grid = torch.stack([xx.ravel(), yy.ravel()], dim=1)
+        return torch.cat([grid.expand(self.volume_times, -1, -1),
+                          times[:, None, None].expand(-1, grid.shape[0], 1)], dim=2)
+
     def _ic_space(self, n: int) -> list[torch.Tensor]:
         sc = self.scene
         n_focus = int(round(self.ic_focus_fraction * n)) if sc.dimension == 2 else 0
@@ -155,7 +178,7 @@ class PointsDataModule(L.LightningDataModule):
         if self.observations is not None:
             data = torch.as_tensor(self.observations[:, :-1], dtype=torch.float32, device=self.device)
             data_h = torch.as_tensor(self.observations[:, -1], dtype=torch.float32, device=self.device)
-        return PointSets(collocation, ic, ic_h, bc, data, data_h)
+        return PointSets(collocation, ic, ic_h, bc, data, data_h, self.sample_volume_points())
 
     # -- Lightning hooks ------------------------------------------------------------------------------------
     def setup(self, stage: str | None = None) -> None:
@@ -187,6 +210,8 @@ class PointsDataModule(L.LightningDataModule):
         """Resample collocation points every `resample_every` steps; True if it did."""
         if self.resample_every and step > 0 and step % self.resample_every == 0:
             self.points.collocation = self.sample_collocation()
+            if self.points.volume is not None:
+                self.points.volume = self.sample_volume_points()
             self.resample_count += 1
             return True
         return False

@@ -18,7 +18,7 @@ def _grad(output: torch.Tensor, coords: torch.Tensor, create_graph: bool = True)
     return torch.autograd.grad(output, coords, torch.ones_like(output), create_graph=create_graph)[0]
 
 
-def _prescribed_1d(scene, coords: torch.Tensor, name: str, with_derivatives: bool):
+def prescribed_1d(scene, coords: torch.Tensor, name: str, with_derivatives: bool = True):
     """The exact field the decoupled scenes substitute (and its x, t derivatives when asked)."""
     x = coords[:, 0].detach().requires_grad_(with_derivatives)
     t = coords[:, 1].detach().requires_grad_(with_derivatives)
@@ -30,14 +30,18 @@ def _prescribed_1d(scene, coords: torch.Tensor, name: str, with_derivatives: boo
     return value.detach(), d_x, d_t
 
 
-def residuals_1d(net, scene, constants: sh1d.Constants1D, coords: torch.Tensor, strategy: str) -> dict[str, torch.Tensor]:
-    """The residuals the scene uses ('mass', 'momentum') at coords (N, 2) = (x, t)."""
+def residuals_1d(net, scene, constants: sh1d.Constants1D, coords: torch.Tensor, strategy: str,
+                 prescribed: tuple | None = None) -> dict[str, torch.Tensor]:
+    """The residuals the scene uses ('mass', 'momentum') at coords (N, 2) = (x, t).
+
+    `prescribed`: the decoupled scenes' exact field and its derivatives at coords, when the caller caches them
+    (they change only when the points do)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown derivative strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     wanted = scene.residuals
-    prescribed = scene.prescribed_field
-    if strategy == "per_flux":
-        return _residuals_per_flux(net, scene, constants, coords, wanted, prescribed)
+    prescribed_name = scene.prescribed_field
+    if strategy == "per_flux":  # the paper's path: the exact field is differentiated through the graph too
+        return _residuals_per_flux(net, scene, constants, coords, wanted, prescribed_name)
 
     fields: dict[str, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}
     if strategy == "forward":
@@ -50,8 +54,8 @@ def residuals_1d(net, scene, constants: sh1d.Constants1D, coords: torch.Tensor, 
         for k, name in enumerate(net.outputs):
             d = _grad(out[:, k], coords)
             fields[name] = (out[:, k], d[:, 0], d[:, 1])
-    if prescribed is not None:
-        fields[prescribed] = _prescribed_1d(scene, coords, prescribed, with_derivatives=True)
+    if prescribed_name is not None:
+        fields[prescribed_name] = prescribed if prescribed is not None else prescribed_1d(scene, coords, prescribed_name)
     h, h_x, h_t = fields["h"]
     u, u_x, u_t = fields["u"]
     q_x, q_t, flux_x = sh1d.flux_derivatives(h, u, h_x, h_t, u_x, u_t, constants)

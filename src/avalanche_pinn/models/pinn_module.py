@@ -46,7 +46,7 @@ class PINNModule(L.LightningModule):
         else:
             self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
                                                     float(physics_cfg["shear_smoothing"]))
-        self.weights = {k: float(loss_cfg[f"w_{k}"]) for k in ("pde", "ic", "bc", "data")}
+        self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
         self.optim_cfg = dict(optim_cfg)
         self.adam_steps = int(adam_steps)
         self.evaluator = evaluator  # callable(net) -> dict of validation scalars (exact/reference error)
@@ -56,15 +56,23 @@ class PINNModule(L.LightningModule):
         self.val_history: list[dict] = []
         self._train_clock = 0.0
         self._clock_start: float | None = None
+        self._prescribed = None  # (coords, exact field + derivatives) cache of the decoupled scenes
 
     # -- loss -----------------------------------------------------------------------------------------------
     def active_terms(self, points) -> list[str]:
-        present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None, "data": points.data is not None}
+        present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None, "data": points.data is not None,
+                   "volume": points.volume is not None}
         return [k for k, w in self.weights.items() if w > 0 and present[k]]
 
     def residuals(self, coords: torch.Tensor) -> dict[str, torch.Tensor]:
         if self.scene.dimension == 1:
-            return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy)
+            prescribed = None
+            if self.scene.prescribed_field is not None and self.strategy != "per_flux":
+                # the exact field at the collocation points changes only when they are resampled
+                if self._prescribed is None or self._prescribed[0] is not coords:
+                    self._prescribed = (coords, derivatives.prescribed_1d(self.scene, coords, self.scene.prescribed_field))
+                prescribed = self._prescribed[1]
+            return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy, prescribed)
         return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy)
 
     def loss_terms(self, points) -> dict[str, torch.Tensor]:
@@ -86,6 +94,12 @@ class PINNModule(L.LightningModule):
         if "data" in active:
             out = self.net(points.data)
             terms["data"] = (out[:, outputs.index("h")] - points.data_h).square().mean()
+        if "volume" in active:
+            # global volume at a few times against V0 (relative), midpoint quadrature over the domain
+            n_times, n_cells, dim = points.volume.shape
+            h = self.net(points.volume.reshape(-1, dim))[:, outputs.index("h")].reshape(n_times, n_cells)
+            volume = h.sum(dim=1) * self.trainer.datamodule.volume_cell_area
+            terms["volume"] = ((volume - self.scene.volume) / self.scene.volume).square().mean()
         return terms
 
     def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
