@@ -10,7 +10,7 @@ TRAIN_ARGS ?= experiment=sh1d_fast
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install train test test-slow bench reference clean
+.PHONY: install train test test-slow stress bench reference clean
 
 install: $(STAMP)
 
@@ -29,6 +29,9 @@ test: install
 
 test-slow: install
 	$(PY) -m pytest -m "slow" -q $(ARGS)
+
+stress: install
+	$(PY) -m pytest tests/stress -m "stress" -q $(ARGS)
 
 bench: install
 	$(PY) -m benchmarks.run $(ARGS)

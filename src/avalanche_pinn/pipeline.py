@@ -237,6 +237,9 @@ def evaluate_2d(module: PINNModule, scene, reference, observations, cfg, run_dir
     net = module.net.eval()
     pred = evaluate2d.predict_on_grid(net, reference.x, reference.y, reference.t)
     scalars, series = evaluate2d.compare(pred, reference, scene)
+    if module.val_history:  # Appendix B's strip figure: V(t_max)/V0 averaged over the last 10,000 epochs
+        recent = [r["volume_ratio_final"] for r in module.val_history if r["step"] >= module.global_step - 10000]
+        scalars["volume_ratio_last_10000_epochs_mean"] = float(np.mean(recent))
     io.write_npz(run_dir / "fields.npz", x=reference.x, y=reference.y, t=reference.t, **pred)
     io.write_csv(run_dir / "time_series.csv", pd.DataFrame(series))
     row = {"case": scene.name, "global_rmse_m": scalars["rmse_h_global_m"], "mean_iou_pct": 100 * scalars["iou_mean"],
