@@ -17,6 +17,12 @@ trainer:
   epochs: 3000
   lbfgs_steps: 500
   val_every: 250
+loss:
+  # global volume at 4 sampled times per resample equals V0 (without it the mass drains away early in training)
+  w_volume: 0.1
+optim:
+  # halve the learning rate after 300 epochs without improvement (the paper's 5,000 never triggers in this budget)
+  plateau_patience: 300
 physics:
   derivatives: forward
 model:
