@@ -16,7 +16,7 @@ TINY_2D = ["data=paper2d", "loss=paper2d", "optim=paper2d", "trainer=cpu2d", "tr
 
 
 def test_tiny_c4_run_writes_every_output(tmp_path):
-    metrics = train(compose(["case=c4", *TINY_2D]), tmp_path)
+    train(compose(["case=c4", *TINY_2D]), tmp_path)
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     assert on_disk["status"] == "ok" and on_disk["epochs"] == 23
     for key in ("rmse_h_global_m", "iou_mean", "wetted_area_final_m2", "wetted_area_ref_final_m2",

@@ -8,7 +8,6 @@ import urllib.parse
 import urllib.request
 from pathlib import Path
 
-import pytest
 
 from avalanche_pinn.pipeline import train
 from conftest import compose

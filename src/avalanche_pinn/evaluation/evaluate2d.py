@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from ..reference.api import ReferenceResult
 from . import metrics
 
 
@@ -43,7 +44,6 @@ def flow_diagnostics(h, u, v, x, y, threshold: float) -> dict[str, np.ndarray]:
 def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """metrics.json scalars and the time series behind them (PINN vs reference)."""
     threshold = scene.wet_threshold
-    cell = float(ref.dx * ref.dy)
     rmse_t = metrics.rmse_over_space(pred["h"], ref.h)
     iou_t = metrics.iou(pred["h"] > threshold, ref.h > threshold)
     diag_p = flow_diagnostics(pred["h"], pred["u"], pred["v"], ref.x, ref.y, threshold)
@@ -77,13 +77,9 @@ class Evaluator2D:
     def __init__(self, scene, ref, stride: int = 2, n_times: int = 6) -> None:
         self.scene = scene
         idx_t = np.unique(np.linspace(0, len(ref.t) - 1, n_times).round().astype(int))
-        sub = type("Sub", (), {})()
-        sub.x, sub.y, sub.t = ref.x[::stride], ref.y[::stride], ref.t[idx_t]
-        sub.h = ref.h[idx_t][:, ::stride, ::stride]
-        sub.u = ref.u[idx_t][:, ::stride, ::stride]
-        sub.v = ref.v[idx_t][:, ::stride, ::stride]
-        sub.dx, sub.dy = float(sub.x[1] - sub.x[0]), float(sub.y[1] - sub.y[0])
-        self.ref = sub
+        sub = lambda field: field[idx_t][:, ::stride, ::stride]
+        self.ref = ReferenceResult(x=ref.x[::stride], t=ref.t[idx_t], h=sub(ref.h), u=sub(ref.u), y=ref.y[::stride],
+                                   v=sub(ref.v))
 
     def __call__(self, net) -> dict[str, float]:
         pred = predict_on_grid(net, self.ref.x, self.ref.y, self.ref.t)

@@ -2,10 +2,7 @@
 from __future__ import annotations
 
 import dataclasses
-import io as _io
 import json
-import sys
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Optional

@@ -23,7 +23,6 @@ Only the bounding box of wet cells plus a 2-cell margin (+2 ghost layers) is com
 from __future__ import annotations
 
 import math
-import sys
 import time as _time
 from dataclasses import dataclass, field
 

@@ -10,7 +10,7 @@ is the bed-normal gravity; angles are stored in radians (config keys are in degr
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Optional
 
 import numpy as np
