@@ -18,6 +18,9 @@ case:
   friction_direction: downslope
   # half-width g(t) of the exact solution: exact (implicit relation solved to round-off) | paper_fit (quadratic)
   g_model: exact
+  # prescribed velocity: extended (the smooth similarity field a t + g' eta everywhere) | support (exact u, 0 outside)
+  # at the paper's settings both give rmse_h_mean ~ 3e-2 (2.9e-2 / 3.2e-2, seed 0)
+  prescribed_u: extended
 model:
   width: 8
   depth: 5

@@ -181,9 +181,12 @@ class Case1DConfig:
     nondimensional: bool = True
     friction_direction: str = "downslope"
     g_model: str = "exact"
+    prescribed_u: str = "extended"
 
     def __post_init__(self):
         from .scenes.sh1d import COUPLINGS
+
+        _require(self.prescribed_u in ("extended", "support"), f"case.prescribed_u={self.prescribed_u!r}: expected extended|support")
 
         _require(self.coupling in COUPLINGS, f"case.coupling={self.coupling!r}: expected one of {', '.join(COUPLINGS)}")
         for k in ("zeta_deg", "delta_deg"):

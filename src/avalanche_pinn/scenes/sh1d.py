@@ -30,6 +30,9 @@ class SimilarityScene1D:
     t_max: float
     friction_direction: str = "downslope"
     g_model: str = "exact"
+    # decoupled-h: the prescribed velocity is the smooth similarity field everywhere ("extended") or the exact u,
+    # zero outside the support ("support")
+    prescribed_u: str = "extended"
 
     dimension = 1
     nondimensional = True
@@ -48,6 +51,7 @@ class SimilarityScene1D:
             t_max=float(c["t_max"]),
             friction_direction=str(c.get("friction_direction", "downslope")),
             g_model=str(c.get("g_model", "exact")),
+            prescribed_u=str(c.get("prescribed_u", "extended")),
         )
 
     @property
@@ -83,4 +87,5 @@ class SimilarityScene1D:
 
     def exact_torch(self, x, t):
         """Differentiable torch (h, u) with the smooth (extended) similarity velocity."""
-        return exact.similarity_solution_torch(x, t, self.zeta, self.delta, self.eps, self.g_model)
+        return exact.similarity_solution_torch(x, t, self.zeta, self.delta, self.eps, self.g_model,
+                                               extend_u=self.prescribed_u == "extended")
