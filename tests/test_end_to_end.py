@@ -85,3 +85,10 @@ def test_init_from_same_architecture_starts_from_those_weights(tmp_path, tiny_ov
     ckpt = tmp_path / "a" / "checkpoints" / "last.ckpt"
     second = train(compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=1", f"init_from={ckpt}"]), tmp_path / "b")
     assert second["rmse_h_mean"] == pytest.approx(first["rmse_h_mean"], rel=0.2)
+
+
+def test_local_friction_run_is_also_judged_against_the_reference(tmp_path, tiny_overrides):
+    metrics = train(compose(["case=sh1d_coupled", "case.friction_direction=local", "reference.dx_1d=0.05",
+                             "reference.progress=false", *tiny_overrides]), tmp_path)
+    assert np.isfinite(metrics["rmse_h_ref_mean"]) and np.isfinite(metrics["rmse_u_ref_wet_mean"])
+    assert metrics["friction_direction"] == "local"

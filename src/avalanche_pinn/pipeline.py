@@ -199,11 +199,23 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     return metrics
 
 
+def against_reference_1d(net, scene, cfg) -> dict:
+    """rmse_h_ref_mean and rmse_u_ref_wet_mean: the network against the finite-volume reference (1D)."""
+    ref = load_or_compute(scene, cfg.reference, log=log.info)
+    fields = predict_fields(net, scene, Grid1D(ref.x, ref.t), exact=(ref.h, ref.u))
+    scalars, _ = error_metrics(fields, net.outputs)
+    return {"rmse_h_ref_mean": scalars["rmse_h_mean"], "rmse_u_ref_wet_mean": scalars["rmse_u_wet_mean"]}
+
+
 def evaluate_1d(module: PINNModule, scene, cfg, run_dir: Path, history: pd.DataFrame, logger) -> dict:
     net = module.net.eval()
     grid = Grid1D.for_scene(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt))
     fields = predict_fields(net, scene, grid)
     scalars, series = error_metrics(fields, net.outputs)
+    if scene.friction_direction == "local" and scene.coupling == "coupled":
+        # with s = sgn(u) the similarity solution is not a solution of the PDE: also compare with the FV reference,
+        # which solves these equations, on its own grid and snapshot times
+        scalars.update(against_reference_1d(net, scene, cfg))
     io.write_npz(run_dir / "fields.npz", x=grid.x, t=grid.t, **{k: fields[k] for k in ("h", "u", "h_exact", "u_exact")})
     io.write_csv(run_dir / "rmse_vs_time.csv", pd.DataFrame({"t": grid.t, **series}))
     if cfg.evaluation.figures:
