@@ -7,6 +7,7 @@ status "failed" with the reason and never "ok".
 from __future__ import annotations
 
 import logging
+import os
 import time
 import warnings
 from pathlib import Path
@@ -17,6 +18,7 @@ import pandas as pd
 import torch
 from lightning.pytorch.callbacks import Callback, ModelCheckpoint, TQDMProgressBar
 from lightning.pytorch.loggers import TensorBoardLogger
+from lightning.pytorch.plugins.io import TorchCheckpointIO
 from omegaconf import DictConfig, OmegaConf
 
 from . import io
@@ -38,6 +40,16 @@ log = logging.getLogger(__name__)
 warnings.filterwarnings("ignore", message="Using ModelCheckpoint with manual optimization")
 warnings.filterwarnings("ignore", message=".*isinstance.treespec, LeafSpec.*")
 warnings.filterwarnings("ignore", message=".*does not have many workers.*")
+
+
+class AtomicCheckpointIO(TorchCheckpointIO):
+    """Checkpoints written to a temp file and renamed: a kill mid-write never leaves a truncated last.ckpt."""
+
+    def save_checkpoint(self, checkpoint, path, storage_options=None) -> None:
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.tmp")
+        super().save_checkpoint(checkpoint, tmp, storage_options)
+        os.replace(tmp, path)
 
 
 class SaveOnInterrupt(Callback):
@@ -153,7 +165,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         logger=logger, callbacks=callbacks, enable_progress_bar=bool(cfg.trainer.progress_bar),
         val_check_interval=min(int(cfg.trainer.val_every), total_steps), check_val_every_n_epoch=None,
         num_sanity_val_steps=0, log_every_n_steps=1, inference_mode=False, deterministic=True,
-        enable_model_summary=False, default_root_dir=str(run_dir),
+        enable_model_summary=False, default_root_dir=str(run_dir), plugins=[AtomicCheckpointIO()],
     )
     logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
     # Until it ends, the run folder says so: a killed run never leaves (or keeps) a metrics.json claiming success.
