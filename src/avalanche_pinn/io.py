@@ -10,13 +10,16 @@ from typing import Any, Callable
 import numpy as np
 
 
-def _atomic(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
+def atomic(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
+    """Call write(tmp) on a temp file beside `path`, flush it to disk, then rename it over `path`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
         write(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -31,7 +34,7 @@ def write_json(path, data: dict[str, Any]) -> Path:
             json.dump(data, f, indent=2, sort_keys=False, default=_jsonable)
             f.write("\n")
 
-    return _atomic(path, write)
+    return atomic(path, write)
 
 
 def _jsonable(value):
@@ -42,17 +45,25 @@ def _jsonable(value):
     return str(value)
 
 
+def write_text(path, text: str) -> Path:
+    def write(tmp: str) -> None:
+        with open(tmp, "w") as f:
+            f.write(text)
+
+    return atomic(path, write)
+
+
 def write_npz(path, **arrays: np.ndarray) -> Path:
     def write(tmp: str) -> None:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
 
-    return _atomic(path, write)
+    return atomic(path, write)
 
 
 def write_csv(path, frame) -> Path:
-    return _atomic(path, lambda tmp: frame.to_csv(tmp, index=False))
+    return atomic(path, lambda tmp: frame.to_csv(tmp, index=False))
 
 
 def save_figure(path, figure) -> Path:
-    return _atomic(path, lambda tmp: figure.savefig(tmp, format=Path(path).suffix.lstrip(".") or "png", dpi=110))
+    return atomic(path, lambda tmp: figure.savefig(tmp, format=Path(path).suffix.lstrip(".") or "png", dpi=110))

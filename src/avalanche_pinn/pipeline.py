@@ -7,7 +7,6 @@ status "failed" with the reason and never "ok".
 from __future__ import annotations
 
 import logging
-import os
 import time
 import warnings
 from pathlib import Path
@@ -46,10 +45,7 @@ class AtomicCheckpointIO(TorchCheckpointIO):
     """Checkpoints written to a temp file and renamed: a kill mid-write never leaves a truncated last.ckpt."""
 
     def save_checkpoint(self, checkpoint, path, storage_options=None) -> None:
-        path = Path(path)
-        tmp = path.with_name(f".{path.name}.tmp")
-        super().save_checkpoint(checkpoint, tmp, storage_options)
-        os.replace(tmp, path)
+        io.atomic(path, lambda tmp: super(AtomicCheckpointIO, self).save_checkpoint(checkpoint, tmp, storage_options))
 
 
 class SaveOnInterrupt(Callback):

@@ -2,45 +2,25 @@
 from __future__ import annotations
 
 import hashlib
-import io as _io
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Optional
 
 import numpy as np
 
+from ..io import write_npz, write_text  # the project's one atomic-write mechanism
+
 CACHE_ENV = "AVALANCHE_PINN_CACHE"
 FORMAT_VERSION = 2  # solver version in the hash: bump whenever the results change for the same settings
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=str(path.parent))
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
 def atomic_write_text(path, text: str) -> None:
-    _atomic_write_bytes(Path(path), text.encode("utf-8"))
+    write_text(path, text)
 
 
 def atomic_save_npz(path, **arrays: Any) -> None:
-    buf = _io.BytesIO()
-    np.savez(buf, **arrays)
-    _atomic_write_bytes(Path(path), buf.getvalue())
+    write_npz(path, **arrays)
 
 
 def csv_text(columns: dict, order: Optional[list] = None) -> str:
