@@ -117,3 +117,40 @@ def test_hard_initial_condition_is_exact_and_its_tangents_match_autograd(case):
     for k in range(len(outputs)):
         (jac,) = torch.autograd.grad(reverse[:, k].sum(), coords, retain_graph=True)
         torch.testing.assert_close(tangents[:, :, k].t(), jac)
+
+
+def test_smoothed_pile_rim_has_the_analytic_slope_volume_and_tangents():
+    """The sharp cylinder's wall is invisible to autograd (zero gradient); the tanh rim is not."""
+    from avalanche_pinn.models.constraints import HardInitialCondition
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose(["case=c4"]).case)
+    w = 0.005
+    x = torch.tensor([scene.R0, 0.0, 0.3], dtype=torch.float64, requires_grad=True)
+    y = torch.zeros(3, dtype=torch.float64)
+    (sharp_slope,) = torch.autograd.grad((scene.initial_depth(x, y) + 0.0 * x).sum(), x)
+    assert float(sharp_slope.abs().max()) == 0.0  # the reason for the smoothing
+    h = scene.initial_depth(x, y, edge_width=w)
+    (slope,) = torch.autograd.grad(h.sum(), x)
+    # d/dr [H0 (1 + tanh((R0 - r)/w)) / 2] at r = R0 is -H0 / (2 w)
+    assert float(slope[0]) == pytest.approx(-scene.H0 / (2 * w), rel=1e-9)
+    assert float(h[0]) == pytest.approx(scene.H0 / 2)
+    assert float(h[1]) == pytest.approx(scene.H0, rel=1e-8) and float(h[2]) < 1e-20
+    # volume: fine midpoint quadrature against the closed form
+    xs = np.linspace(-0.1, 0.1, 1601)
+    X, Y = np.meshgrid(xs, xs, indexing="ij")
+    quadrature = scene.initial_depth(X, Y, edge_width=w).sum() * (xs[1] - xs[0]) ** 2
+    assert quadrature == pytest.approx(scene.initial_volume(w), rel=1e-6)
+    # the hard-IC network carries the smoothed pile at t = 0 and its tangents match reverse mode
+    torch.manual_seed(0)
+    net = HardInitialCondition(MLP(scene.lower, scene.upper, ("h", "u", "v"), 12, 2, "softplus"), scene, 0.05,
+                               edge_width=w).double()
+    coords = torch.tensor([[scene.R0, 0.0, 0.0], [0.03, 0.04, 0.0], [0.049, 0.01, 0.02]], dtype=torch.float64)
+    torch.testing.assert_close(net(coords)[:2, 0], scene.initial_depth(coords[:2, 0], coords[:2, 1], edge_width=w))
+    coords.requires_grad_(True)
+    _, tangents = net.forward_with_tangents(coords)
+    reverse = net(coords)
+    (jac,) = torch.autograd.grad(reverse[:, 0].sum(), coords)
+    torch.testing.assert_close(tangents[:, :, 0].t(), jac)
+    assert float(jac[0, 0]) < -20.0  # the rim's pressure gradient reaches the residual

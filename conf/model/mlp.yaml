@@ -11,5 +11,9 @@ output_scaling: none
 # (scene time units); the IC loss then disappears. false: the paper's soft IC loss
 hard_ic: false
 hard_ic_time: 0.05
+# 2D piles with hard_ic: the cylinder's vertical wall smoothed over this width (m), h0 = H0 (1 + tanh((R0 - r)/w)) / 2.
+# The sharp wall has zero gradient wherever autograd sees it, so the network would feel no pressure at the rim.
+# 0: the sharp cylinder (strips ignore it: their parabola is continuous)
+hard_ic_edge_width: 0.0
 # initial bias of the h output (0: the paper's zero biases; negative: start from a dry domain)
 h_bias_init: 0.0

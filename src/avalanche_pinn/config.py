@@ -38,9 +38,12 @@ class ModelConfig:
     hard_ic: bool = False
     h_bias_init: float = 0.0
     hard_ic_time: float = 0.05
+    hard_ic_edge_width: float = 0.0
 
     def __post_init__(self):
         _require(self.hard_ic_time > 0, f"model.hard_ic_time={self.hard_ic_time} must be > 0")
+        _number("model", "hard_ic_edge_width", self.hard_ic_edge_width)
+        _require(self.hard_ic_edge_width >= 0, f"model.hard_ic_edge_width={self.hard_ic_edge_width} must be >= 0")
         _require(self.output_scaling in ("none", "scene"), f"model.output_scaling={self.output_scaling!r}: expected none|scene")
         for k in ("width", "depth"):
             _number("model", k, getattr(self, k), int)

@@ -13,18 +13,21 @@ from torch import nn
 
 
 class HardInitialCondition(nn.Module):
-    def __init__(self, net: nn.Module, scene, time_scale: float) -> None:
+    def __init__(self, net: nn.Module, scene, time_scale: float, edge_width: float = 0.0) -> None:
         super().__init__()
         self.net = net
         self.scene = scene
         self.time_scale = float(time_scale)
+        # 2D piles: the cylinder's wall smoothed over edge_width (m) so its pressure gradient is visible (see
+        # Scene2D.initial_depth); 0 keeps the scene's own initial depth
+        self._h0_kwargs = {"edge_width": float(edge_width)} if edge_width > 0 else {}
         self.outputs = net.outputs
         self.layers = net.layers  # for weight histograms
 
     def _initial(self, coords: torch.Tensor):
         """h0 and its spatial derivatives (no parameters involved: a small separate graph)."""
         space = [coords[:, i].detach().requires_grad_(True) for i in range(coords.shape[1] - 1)]
-        h0 = self.scene.initial_depth(*space).to(coords.dtype)
+        h0 = self.scene.initial_depth(*space, **self._h0_kwargs).to(coords.dtype)
         grads = torch.autograd.grad(h0.sum(), space, allow_unused=True)
         grads = [torch.zeros_like(s) if g is None else g for g, s in zip(grads, space)]
         return h0.detach(), grads
@@ -40,7 +43,8 @@ class HardInitialCondition(nn.Module):
         if "h" in self.outputs:
             k = self.outputs.index("h")
             # differentiable in coords, so reverse-mode residuals see h0's slope too
-            h0 = self.scene.initial_depth(*[coords[:, i] for i in range(coords.shape[1] - 1)]).to(coords.dtype)
+            h0 = self.scene.initial_depth(*[coords[:, i] for i in range(coords.shape[1] - 1)], **self._h0_kwargs)
+            h0 = h0.to(coords.dtype)
             out = torch.cat([out[:, :k], out[:, k : k + 1] + (1.0 - tau) * h0[:, None], out[:, k + 1 :]], dim=1)
         return out
 

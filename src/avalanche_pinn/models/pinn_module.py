@@ -39,7 +39,10 @@ class PINNModule(L.LightningModule):
                        h_bias_init=float(model_cfg.get("h_bias_init", 0.0)))
         self.hard_ic = bool(model_cfg.get("hard_ic", False))
         if self.hard_ic:
-            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]))
+            edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if scene.dimension == 2 else 0.0
+            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge)
+        # the volume the PDE conserves: that of the initial depth the network starts from
+        self.initial_volume = (scene.initial_volume(edge) if self.hard_ic else scene.volume) if scene.dimension == 2 else None
         self.strategy = str(physics_cfg["derivatives"])
         if scene.dimension == 1:
             self.constants = scene.constants(float(physics_cfg["sign_smoothing"]))
@@ -99,7 +102,7 @@ class PINNModule(L.LightningModule):
             n_times, n_cells, dim = points.volume.shape
             h = self.net(points.volume.reshape(-1, dim))[:, outputs.index("h")].reshape(n_times, n_cells)
             volume = h.sum(dim=1) * self.trainer.datamodule.volume_cell_area
-            terms["volume"] = ((volume - self.scene.volume) / self.scene.volume).square().mean()
+            terms["volume"] = ((volume - self.initial_volume) / self.initial_volume).square().mean()
         return terms
 
     def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:

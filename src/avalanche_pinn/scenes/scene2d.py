@@ -83,6 +83,13 @@ class Scene2D:
             return math.pi * self.R0**2 * self.H0
         return 4.0 / 3.0 * self.H0 * self.R0 * (self.y_max - self.y_min)
 
+    def initial_volume(self, edge_width: float = 0.0) -> float:
+        """Volume of initial_depth(..., edge_width): the cylinder with a tanh rim holds
+        pi H0 (R0^2 + pi^2 w^2 / 12) to O(exp(-2 R0 / w)) (Sommerfeld expansion of the radial integral)."""
+        if self.kind == "pile2d" and edge_width > 0:
+            return math.pi * self.H0 * (self.R0**2 + math.pi**2 * edge_width**2 / 12.0)
+        return self.volume
+
     @property
     def mass(self) -> float:
         """Released mass (kg): as configured, else rho times the initial volume."""
@@ -102,9 +109,13 @@ class Scene2D:
         return abs((self.y_min + self.y_max) / 2.0 - self.y_c) < 1e-12
 
     # ---- initial condition -------------------------------------------------------------------------------
-    def initial_depth(self, x, y):
+    def initial_depth(self, x, y, edge_width: float = 0.0):
         """h(x, y, 0). Cylinder: H0 inside r < R0, else 0. Strip: H0 (1 - ((x - x_c)/R0)^2)_+, uniform in y.
 
+        `edge_width` > 0 (m) replaces the cylinder's vertical wall by H0 (1 + tanh((R0 - r) / edge_width)) / 2: a
+        field whose gradient autograd can see. The sharp wall has zero gradient everywhere it is differentiable, so
+        a PINN whose output carries it (model.hard_ic) would feel no pressure gradient at the rim and collapse far
+        too slowly. The strip's parabola is already continuous and ignores it.
         Works on numpy arrays (and floats) and on torch tensors (broadcasting x against y).
         """
         if isinstance(x, (int, float)):
@@ -113,6 +124,11 @@ class Scene2D:
             y = np.asarray(y, dtype=np.float64)
         if self.kind == "pile2d":
             r2 = (x - self.x_c) ** 2 + (y - self.y_c) ** 2
+            if edge_width > 0:
+                r = (r2 + 1e-30) ** 0.5
+                arg = (self.R0 - r) / edge_width
+                tanh = arg.tanh() if hasattr(arg, "tanh") else np.tanh(arg)
+                return 0.5 * self.H0 * (1.0 + tanh) + 0.0 * y
             return self.H0 * (r2 < self.R0**2) + 0.0 * y
         xi = (x - self.x_c) / self.R0
         return self.H0 * (1.0 - xi * xi).clip(min=0.0) + 0.0 * y
