@@ -1,5 +1,6 @@
 """Point sampling: domain, resampling, seeded sequences, checkpointed state."""
 import torch
+import pytest
 
 from avalanche_pinn.data.datamodule import PointsDataModule
 from avalanche_pinn.scenes.sh1d import SimilarityScene1D
@@ -52,3 +53,20 @@ def test_beta_times_concentrate_early():
     scene, dm = make(time_distribution="beta", beta_a=1.0, beta_b=3.0)
     t = dm.points.collocation[:, 1] / scene.t_max
     assert abs(float(t.mean()) - 0.25) < 0.03  # Beta(1, 3) has mean 1/4
+
+
+def test_volume_quadrature_times_cover_the_whole_window_one_per_slice():
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose(["case=c4"]).case)
+    dm = PointsDataModule(scene, 200, 0, 0, seed=3, time_distribution="beta", volume_times=4, volume_grid=(6, 4))
+    dm.setup("fit")
+    vol = dm.points.volume
+    assert vol.shape == (4, 24, 3)
+    times = vol[:, 0, 2]
+    assert bool((vol[:, :, 2] == times[:, None]).all())  # one time per quadrature grid
+    slice_of = torch.floor(times / (scene.t_max / 4))
+    assert slice_of.tolist() == [0.0, 1.0, 2.0, 3.0]  # stratified: late times always constrained
+    # the midpoint grid's cells tile the domain
+    assert dm.volume_cell_area * 24 == pytest.approx((scene.x_max - scene.x_min) * (scene.y_max - scene.y_min))

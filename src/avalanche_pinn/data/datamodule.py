@@ -134,7 +134,11 @@ class PointsDataModule(L.LightningDataModule):
         xs = sc.x_min + (torch.arange(nx, device=self.device) + 0.5) * (sc.x_max - sc.x_min) / nx
         ys = sc.y_min + (torch.arange(ny, device=self.device) + 0.5) * (sc.y_max - sc.y_min) / ny
         xx, yy = torch.meshgrid(xs, ys, indexing="ij")
-        times = self._times(self.volume_times)
+        # stratified over the whole window (one time per equal slice): the volume must hold at late times too, which
+        # the collocation's early-weighted Beta(1, 3) would rarely sample
+        n = self.volume_times
+        slices = torch.arange(n, device=self.device) + torch.rand(n, generator=self.generator, device=self.device)
+        times = slices * (sc.t_max / n)
         grid = torch.stack([xx.ravel(), yy.ravel()], dim=1)
         return torch.cat([grid.expand(self.volume_times, -1, -1),
                           times[:, None, None].expand(-1, grid.shape[0], 1)], dim=2)
