@@ -154,3 +154,30 @@ def test_smoothed_pile_rim_has_the_analytic_slope_volume_and_tangents():
     (jac,) = torch.autograd.grad(reverse[:, 0].sum(), coords)
     torch.testing.assert_close(tangents[:, :, 0].t(), jac)
     assert float(jac[0, 0]) < -20.0  # the rim's pressure gradient reaches the residual
+
+
+@pytest.mark.parametrize("hard_ic", [False, True])
+def test_time_warp_keeps_the_window_and_its_tangents_match_autograd(hard_ic):
+    from avalanche_pinn.models.constraints import HardInitialCondition
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose(["case=c4"]).case)
+    torch.manual_seed(1)
+    net = MLP(scene.lower, scene.upper, ("h", "u", "v"), 12, 2, "softplus", time_warp=0.02).double()
+    ends = torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.0, scene.t_max]], dtype=torch.float64)
+    warped, rate = net._warp(ends)
+    torch.testing.assert_close(warped, ends)  # [0, t_max] onto itself
+    # dT/dt = t_max / (log(1 + t_max / t_c) (t_c + t)): early times stretched, late ones compressed
+    assert float(rate[0]) == pytest.approx(scene.t_max / (math.log1p(scene.t_max / 0.02) * 0.02))
+    assert float(rate[0]) > 1 > float(rate[1])
+    if hard_ic:
+        net = HardInitialCondition(net, scene, 0.01, edge_width=0.005)
+    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
+    coords = (lo + (hi - lo) * torch.rand(50, 3, dtype=torch.float64)).requires_grad_(True)
+    value, tangents = net.forward_with_tangents(coords)
+    reverse = net(coords)
+    torch.testing.assert_close(value, reverse)
+    for k in range(3):
+        (jac,) = torch.autograd.grad(reverse[:, k].sum(), coords, retain_graph=True)
+        torch.testing.assert_close(tangents[:, :, k].t(), jac)

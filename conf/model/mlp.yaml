@@ -15,5 +15,8 @@ hard_ic_time: 0.05
 # The sharp wall has zero gradient wherever autograd sees it, so the network would feel no pressure at the rim.
 # 0: the sharp cylinder (strips ignore it: their parabola is continuous)
 hard_ic_edge_width: 0.0
+# t_c > 0: the network sees T(t) = t_max log(1 + t/t_c) / log(1 + t_max/t_c) instead of t (scene time units), so a
+# stiff early transient lasting a few t_c gets a fair share of the input range; 0: plain t (the paper)
+time_warp: 0.0
 # initial bias of the h output (0: the paper's zero biases; negative: start from a dry domain)
 h_bias_init: 0.0

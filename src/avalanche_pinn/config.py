@@ -39,10 +39,13 @@ class ModelConfig:
     h_bias_init: float = 0.0
     hard_ic_time: float = 0.05
     hard_ic_edge_width: float = 0.0
+    time_warp: float = 0.0
 
     def __post_init__(self):
         _require(self.hard_ic_time > 0, f"model.hard_ic_time={self.hard_ic_time} must be > 0")
         _number("model", "hard_ic_edge_width", self.hard_ic_edge_width)
+        _number("model", "time_warp", self.time_warp)
+        _require(self.time_warp >= 0, f"model.time_warp={self.time_warp} must be >= 0 (0: off)")
         _require(self.hard_ic_edge_width >= 0, f"model.hard_ic_edge_width={self.hard_ic_edge_width} must be >= 0")
         _require(self.output_scaling in ("none", "scene"), f"model.output_scaling={self.output_scaling!r}: expected none|scene")
         for k in ("width", "depth"):

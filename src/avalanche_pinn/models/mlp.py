@@ -1,6 +1,7 @@
 """Fully connected tanh network with input scaling to [-1, 1] and an optional forward-mode tangent pass."""
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 import torch
@@ -26,8 +27,14 @@ class MLP(nn.Module):
         h_transform: str = "none",
         output_scale: Sequence[float] | None = None,
         h_bias_init: float = 0.0,
+        time_warp: float = 0.0,
     ) -> None:
         super().__init__()
+        # time_warp = t_c > 0 feeds the network T(t) = t_max log(1 + t / t_c) / log(1 + t_max / t_c) instead of t
+        # (the last input): a stiff early transient (the pile's collapse in its first few t_c) gets as much of the
+        # network's input range as the slow rest of the window, against the spectral bias toward slow variation
+        self.time_warp = float(time_warp)
+        self._t_lo, self._t_hi = float(lower[-1]), float(upper[-1])
         if h_transform not in ("none", "softplus"):
             raise ValueError(f"unknown h_transform {h_transform!r}: expected 'none' or 'softplus'")
         lower_t = torch.as_tensor(lower, dtype=torch.float32)
@@ -51,7 +58,18 @@ class MLP(nn.Module):
         self.register_buffer("output_scale", scale)
         self._scaled = output_scale is not None
 
+    def _warp(self, coords: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Coordinates with the time warped (see __init__) and dT/dt at each point (None without a warp)."""
+        if self.time_warp <= 0:
+            return coords, None
+        t_c, span = self.time_warp, self._t_hi - self._t_lo
+        norm = span / math.log1p(span / t_c)
+        elapsed = (coords[:, -1:] - self._t_lo).clamp_min(0.0)
+        warped = self._t_lo + norm * torch.log1p(elapsed / t_c)
+        return torch.cat([coords[:, :-1], warped], dim=1), norm / (t_c + elapsed[:, 0])
+
     def forward(self, coords: torch.Tensor) -> torch.Tensor:
+        coords, _ = self._warp(coords)
         a = (coords - self.centre) * self.inv_half_range
         for layer in self.layers[:-1]:
             a = torch.tanh(layer(a))
@@ -67,10 +85,15 @@ class MLP(nn.Module):
         Forward-mode differentiation through the layers: derivatives become part of the forward graph, so a loss
         of the residuals needs a single backward pass for the parameter gradient.
         """
+        coords, warp_rate = self._warp(coords)
         a = (coords - self.centre) * self.inv_half_range
         d_in = coords.shape[1]
-        # Tangent of the scaled input w.r.t. physical coordinate j is inv_half_range[j] * e_j.
+        # Tangent of the scaled input w.r.t. physical coordinate j is inv_half_range[j] * e_j (times dT/dt for t).
         tangents = torch.diag(self.inv_half_range).unsqueeze(1).expand(d_in, coords.shape[0], d_in)
+        if warp_rate is not None:
+            rate = torch.ones(d_in, coords.shape[0], 1, dtype=coords.dtype, device=coords.device)
+            rate[-1, :, 0] = warp_rate
+            tangents = tangents * rate
         for layer in self.layers[:-1]:
             a = torch.tanh(layer(a))
             tangents = torch.matmul(tangents, layer.weight.t()) * (1.0 - a * a)

@@ -36,7 +36,8 @@ class PINNModule(L.LightningModule):
             scale = [scene.H0 if name == "h" else velocity for name in outputs]
         self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
                        str(model_cfg.get("h_transform", "none")), output_scale=scale,
-                       h_bias_init=float(model_cfg.get("h_bias_init", 0.0)))
+                       h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
+                       time_warp=float(model_cfg.get("time_warp", 0.0)))
         self.hard_ic = bool(model_cfg.get("hard_ic", False))
         if self.hard_ic:
             edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if scene.dimension == 2 else 0.0
