@@ -4,6 +4,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 
 from avalanche_pinn.config import ConfigError
 from avalanche_pinn.pipeline import train
@@ -82,6 +83,27 @@ def test_envelope_collocation_lands_where_the_material_is(tmp_path):
     assert inside > 0.9
     r2 = dm.points.ic[:, 0] ** 2 + dm.points.ic[:, 1] ** 2
     assert (r2 < scene.R0**2).float().mean() > 0.05  # ~10 % here vs 0.8 % for uniform IC points
+
+
+def test_kinematic_envelope_needs_no_solution_yet_contains_the_reference_flow():
+    import math
+    from avalanche_pinn.data.envelope import SpaceTimeEnvelope
+    from avalanche_pinn.reference.api import load_or_compute
+    from avalanche_pinn.scenes import build_scene
+
+    cfg = compose(["case=c4", *TINY_2D])
+    scene = build_scene(cfg.case)
+    envelope = SpaceTimeEnvelope.kinematic(scene, 0.0)
+    ref = load_or_compute(scene, cfg.reference)
+    X, Y = np.meshgrid(ref.x, ref.y, indexing="ij")
+    for k, t in enumerate(ref.t):
+        wet = ref.h[k] > scene.wet_threshold
+        coords = torch.tensor(np.stack([X[wet], Y[wet], np.full(wet.sum(), t)], axis=1), dtype=torch.float32)
+        assert bool(envelope.contains(coords).all()), f"reference material outside the bound at t={t:.3f} s"
+    # at t = 0 the bound is the pile itself; far points are outside until the front can have reached them
+    c0 = math.sqrt(scene.g_z * scene.H0)
+    probe = torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.3, 0.0], [0.0, 0.3, 0.5]])
+    assert envelope.contains(probe).tolist() == [True, False, 2 * c0 * 0.5 > 0.25]
 
 
 def test_tiny_c4_run_with_the_cpu_preset_settings(tmp_path):

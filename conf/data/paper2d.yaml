@@ -13,6 +13,8 @@ observations: null
 obs_per_profile: null
 # 2D: where collocation points go: domain (the paper: uniform over the ~99 % dry domain) | envelope (a share
 # envelope_fraction inside the reference's wetted space-time region dilated by envelope_margin_m, the rest uniform)
+# | kinematic (the same share inside a front-speed bound from the scene's parameters: no solution needed, see
+# avalanche_pinn.data.envelope)
 collocation_region: domain
 envelope_fraction: 0.9
 envelope_margin_m: 0.02

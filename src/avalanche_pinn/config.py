@@ -76,8 +76,8 @@ class DataConfig:
     def __post_init__(self):
         _number("data", "volume_times", self.volume_times, int)
         _require(self.volume_times >= 1, f"data.volume_times={self.volume_times} must be >= 1")
-        _require(self.collocation_region in ("domain", "envelope"),
-                 f"data.collocation_region={self.collocation_region!r}: expected domain|envelope")
+        _require(self.collocation_region in ("domain", "envelope", "kinematic"),
+                 f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic")
         for k in ("envelope_fraction", "ic_focus_fraction"):
             _number("data", k, getattr(self, k))
             _require(0 <= getattr(self, k) <= 1, f"data.{k}={getattr(self, k)} must be in [0, 1]")

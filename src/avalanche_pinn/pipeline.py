@@ -132,9 +132,10 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         # the 1D BC constrains h only, so a scene without an h output has no BC term
         n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs, observations=observations,
     )
-    if scene.dimension == 2 and cfg.data.collocation_region == "envelope":
-        datamodule.envelope = SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold,
-                                                               float(cfg.data.envelope_margin_m))
+    if scene.dimension == 2 and cfg.data.collocation_region != "domain":
+        margin = float(cfg.data.envelope_margin_m)
+        datamodule.envelope = (SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold, margin)
+                               if cfg.data.collocation_region == "envelope" else SpaceTimeEnvelope.kinematic(scene, margin))
         datamodule.envelope_fraction = float(cfg.data.envelope_fraction)
         log.info("collocation envelope covers %.1f %% of space-time", 100 * datamodule.envelope.fraction())
     datamodule.ic_focus_fraction = float(cfg.data.ic_focus_fraction)

@@ -1,9 +1,16 @@
 """Where material can be: a space-time envelope for concentrating collocation points (2D scenes are ~99 % dry).
 
-Built from the reference solution's wetted region (h > threshold at each snapshot), dilated by `margin_m` in space
-and taken as the union over neighbouring snapshots, so a point between two snapshots is covered by both.
+Two sources:
+- `from_reference`: the reference solution's wetted region (h > threshold at each snapshot), dilated by `margin_m` in
+  space and taken as the union over neighbouring snapshots, so a point between two snapshots is covered by both.
+- `kinematic`: no solution needed (a forward solver's choice): everything within reach of a front that leaves the
+  initial mass at the dam-break front speed 2 sqrt(g_z H0) (Ritter's, frictionless) and is accelerated downslope by
+  g_x with no friction at all, r(t) <= 2 c0 t + g_x t^2 / 2 beyond the initial footprint plus `margin_m`. Friction only
+  slows the real front, so the bound is generous early and covers the whole domain once r(t) does.
 """
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import torch
@@ -34,6 +41,25 @@ class SpaceTimeEnvelope:
         union[1:] |= dilated[:-1]
         union[:-1] |= dilated[1:]
         return cls(union, ref.x, ref.y, ref.t)
+
+    @classmethod
+    def kinematic(cls, scene, margin_m: float, n_space: tuple[int, int] = (121, 81), n_times: int = 48) -> "SpaceTimeEnvelope":
+        x = np.linspace(scene.x_min, scene.x_max, n_space[0])
+        y = np.linspace(scene.y_min, scene.y_max, n_space[1])
+        t = np.linspace(0.0, scene.t_max, n_times)
+        c0 = math.sqrt(scene.g_z * scene.H0)
+        reach = 2.0 * c0 * t + 0.5 * scene.g_x * t * t + margin_m
+        X, Y = np.meshgrid(x, y, indexing="ij")
+        if scene.kind == "pile2d":  # distance to the initial disc
+            beyond = np.maximum(np.hypot(X - scene.x_c, Y - scene.y_c) - scene.R0, 0.0)
+        else:  # strip: distance to the initial ridge, uniform in y
+            beyond = np.maximum(np.abs(X - scene.x_c) - scene.R0, 0.0)
+        mask = beyond[None] <= reach[:, None, None]
+        # a point between two grid times counts as inside when either neighbour's mask has it (as from_reference)
+        union = mask.copy()
+        union[1:] |= mask[:-1]
+        union[:-1] |= mask[1:]
+        return cls(union, x, y, t)
 
     def to(self, device) -> "SpaceTimeEnvelope":
         self.mask = self.mask.to(device)
