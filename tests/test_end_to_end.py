@@ -92,3 +92,28 @@ def test_local_friction_run_is_also_judged_against_the_reference(tmp_path, tiny_
                              "reference.progress=false", *tiny_overrides]), tmp_path)
     assert np.isfinite(metrics["rmse_h_ref_mean"]) and np.isfinite(metrics["rmse_u_ref_wet_mean"])
     assert metrics["friction_direction"] == "local"
+
+
+def test_lbfgs_resampling_draws_new_points_and_restarts_its_history(tmp_path, tiny_overrides):
+    from avalanche_pinn.data.datamodule import PointsDataModule
+    from avalanche_pinn.models.pinn_module import PINNModule
+
+    seen = {}
+    original = PointsDataModule.resample
+
+    def spy(self):
+        seen.setdefault("before", self.points.collocation.clone())
+        original(self)
+        seen["after"] = self.points.collocation.clone()
+        seen["count"] = seen.get("count", 0) + 1
+
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=20", "trainer.lbfgs_steps=25",
+                   "optim.lbfgs_resample_every=10"])
+    import unittest.mock as mock
+    with mock.patch.object(PointsDataModule, "resample", spy):
+        metrics = train(cfg, tmp_path)
+    assert metrics["status"] == "ok"
+    assert seen["count"] == 2  # at L-BFGS steps 10 and 20
+    assert not torch.equal(seen["before"], seen["after"])
+    history = pd.read_csv(tmp_path / "loss_history.csv")
+    assert history.loc[history.stage == "lbfgs", "loss"].notna().all()

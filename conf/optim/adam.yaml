@@ -6,5 +6,8 @@ plateau_patience: 5000
 # second stage (its length is trainer.lbfgs_steps): L-BFGS with a strong-Wolfe line search
 lbfgs_lr: 1.0
 lbfgs_history: 50
+# > 0: fresh collocation points every N L-BFGS steps (and its curvature history dropped), so a long L-BFGS stage does
+# not overfit one point set; 0: the points Adam ended with, fixed (the paper)
+lbfgs_resample_every: 0
 # gradient-norm clipping during Adam (0: off)
 grad_clip: 0.0

@@ -6,4 +6,7 @@ plateau_factor: 0.5
 plateau_patience: 5000
 lbfgs_lr: 1.0
 lbfgs_history: 50
+# > 0: fresh collocation points every N L-BFGS steps (and its curvature history dropped), so a long L-BFGS stage does
+# not overfit one point set; 0: the points Adam ended with, fixed (the paper)
+lbfgs_resample_every: 0
 grad_clip: 0.0

@@ -118,6 +118,7 @@ class OptimConfig:
     plateau_patience: int = 5000
     lbfgs_lr: float = 1.0
     lbfgs_history: int = 50
+    lbfgs_resample_every: int = 0
     grad_clip: float = 0.0
 
     def __post_init__(self):
@@ -129,6 +130,8 @@ class OptimConfig:
         _require(self.lbfgs_lr > 0, f"optim.lbfgs_lr={self.lbfgs_lr} must be > 0")
         _number("optim", "lbfgs_history", self.lbfgs_history, int)
         _require(self.lbfgs_history >= 1, f"optim.lbfgs_history={self.lbfgs_history} must be >= 1")
+        _number("optim", "lbfgs_resample_every", self.lbfgs_resample_every, int)
+        _require(self.lbfgs_resample_every >= 0, f"optim.lbfgs_resample_every={self.lbfgs_resample_every} must be >= 0")
         _require(self.grad_clip >= 0, f"optim.grad_clip={self.grad_clip} must be >= 0")
 
 

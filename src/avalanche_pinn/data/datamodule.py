@@ -213,12 +213,16 @@ class PointsDataModule(L.LightningDataModule):
     def maybe_resample(self, step: int) -> bool:
         """Resample collocation points every `resample_every` steps; True if it did."""
         if self.resample_every and step > 0 and step % self.resample_every == 0:
-            self.points.collocation = self.sample_collocation()
-            if self.points.volume is not None:
-                self.points.volume = self.sample_volume_points()
-            self.resample_count += 1
+            self.resample()
             return True
         return False
+
+    def resample(self) -> None:
+        """Fresh collocation (and volume-quadrature) points from the seeded generator."""
+        self.points.collocation = self.sample_collocation()
+        if self.points.volume is not None:
+            self.points.volume = self.sample_volume_points()
+        self.resample_count += 1
 
     def train_dataloader(self) -> DataLoader:
         return DataLoader(_Steps(self.steps_per_epoch), batch_size=None, shuffle=False)

@@ -148,6 +148,13 @@ class PINNModule(L.LightningModule):
                 scheduler.step(loss.detach())
             stage = "adam"
         else:
+            every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
+            if every and step > self.adam_steps and (step - self.adam_steps) % every == 0:
+                # new points change the objective: L-BFGS's curvature pairs describe the old one, so drop them
+                dm.resample()
+                lbfgs.state.clear()
+                if self.logger is not None:
+                    self.logger.log_metrics({"train/resample_count": float(dm.resample_count)}, step=step)
             box: dict = {}
 
             def closure():
