@@ -5,7 +5,8 @@
 s = +1 ("downslope": the similarity solution's assumption; the source is then a constant acceleration) or
 s = sgn(u) ("local"), where the friction is applied after the explicit update and clamped at zero momentum, so a
 mass whose driving force is below the friction limit stops exactly. Same scheme as the 2D solver: MUSCL + HLL +
-SSP-RK2, draining-time positivity, open boundaries with the outflow accumulated.
+SSP-RK2, draining-time positivity, open boundaries with the outflow accumulated, and the same blow-up detection
+(solver2d.SolverBlowUp: a non-finite state or a CFL violation, naming the time, the step and the cell).
 """
 from __future__ import annotations
 
@@ -32,6 +33,13 @@ class Run1D:
 def _fill(a):
     a[0] = a[1] = a[2]
     a[-1] = a[-2] = a[-3]
+
+
+def rate_field_1d(h, hu, kp, dx, h_dry):
+    """Per cell (|u| + c)/dx, c = sqrt(eps cos(zeta) h): dt times it is the cell's Courant number."""
+    wet = h > h_dry
+    u = np.where(wet, hu / np.where(wet, h, 1.0), 0.0)
+    return (np.abs(u) + np.sqrt(kp * h)) / dx
 
 
 def _stage(h, hu, dt, dx, kp, sin_z, fric, downslope, order, limiter, h_dry):
@@ -81,7 +89,7 @@ def _stage(h, hu, dt, dx, kp, sin_z, fric, downslope, order, limiter, h_dry):
 def solve_1d(scene, s: ReferenceSettings, h0=None, t_out=None, log=None) -> Run1D:
     """Solve the 1D scene (attributes zeta, delta, eps, x_min, x_max, t_max, friction_direction, initial_depth)."""
     from .diagnostics import diagnostics_row_1d
-    from .solver2d import snapshot_times
+    from .solver2d import BLOWUP_COURANT, COURANT_LIMIT, SolverBlowUp, first_non_finite, snapshot_times
 
     nx = max(5, int(round((scene.x_max - scene.x_min) / s.dx_1d)))
     dx = (scene.x_max - scene.x_min) / nx
@@ -110,6 +118,26 @@ def solve_1d(scene, s: ReferenceSettings, h0=None, t_out=None, log=None) -> Run1
     wet_thr = getattr(scene, "H0", 1.0) / 50.0
     t0 = _time.perf_counter()
     last = t0
+    t_prev, dt_prev = 0.0, None
+    courant_max = courant_post_max = 0.0  # Courant numbers of the steps on the states they start from / produce
+
+    def blowup_non_finite(h, hu, rfield=None):
+        arrays = {"h": h, "hu": hu}
+        if rfield is not None:
+            arrays["rate"] = rfield
+        name, (i,), value = first_non_finite(arrays)
+        raise SolverBlowUp("non-finite", t, steps, (i,), (x[i],), name, value, t_start=t_prev,
+                           detail=f"h = {h[i]:.4g}, hu = {hu[i]:.4g}", units=("", ""))
+
+    def blowup_cfl(rfield, dt_used, t_start, why, step, before=False):
+        i = int(np.argmax(rfield))
+        r = float(rfield[i])
+        raise SolverBlowUp("cfl", t_start if before else t, step, (i,), (x[i],), "rate", r, courant=r * dt_used,
+                           t_start=t_start, units=("", ""),
+                           detail=f"{why}: dt = {dt_used:.4g}, (|u|+c)/dx = {r:.4g} there (h = {H[G + i]:.4g})")
+
+    if not np.isfinite(H).all():  # a non-finite h0
+        blowup_non_finite(H[G:-G], HU[G:-G])
     while True:
         while k_snap < len(t_snap) and t_snap[k_snap] <= t + 1e-12:
             hi = H[G:-G]
@@ -126,14 +154,24 @@ def solve_1d(scene, s: ReferenceSettings, h0=None, t_out=None, log=None) -> Run1
             raise RuntimeError(f"reference solver exceeded max_steps={s.max_steps} at t={t:.4g}")
         _fill(H)
         _fill(HU)
-        wet = H > s.h_dry
-        u = np.where(wet, HU / np.where(wet, H, 1.0), 0.0)
-        rate = float(((np.abs(u) + np.sqrt(kp * H)) / dx).max())
+        rfield = rate_field_1d(H[G:-G], HU[G:-G], kp, dx, s.h_dry)  # the ghosts copy the edge cells
+        rate = float(rfield.max())
+        if not math.isfinite(rate):
+            blowup_non_finite(H[G:-G], HU[G:-G], rfield)
+        if dt_prev is not None:
+            c_post = rate * dt_prev
+            courant_post_max = max(courant_post_max, c_post)
+            if c_post > BLOWUP_COURANT:
+                blowup_cfl(rfield, dt_prev, t_prev, "the speeds grew within the step (blow-up)", steps)
         t_next = min(t_snap[k_snap] if k_snap < len(t_snap) else np.inf,
                      diag_times[k_diag] if k_diag < len(diag_times) else np.inf, scene.t_max)
         dt = s.cfl / rate if rate > 0 else t_next - t
         if t + dt >= t_next - 1e-12 * max(1.0, t_next):
             dt = t_next - t
+        if rate * dt > COURANT_LIMIT * (1.0 + 1e-12):  # a forced time step (cfl > 1: settings not validated)
+            blowup_cfl(rfield, dt, t, f"the time step exceeds the CFL limit {COURANT_LIMIT:g} "
+                       f"(reference.cfl={s.cfl:g})", steps + 1, before=True)
+        courant_max = max(courant_max, rate * dt)
         h1, hu1, b1, _ = _stage(H, HU, dt, dx, kp, sin_z, fric, downslope, s.order, s.limiter, s.h_dry)
         W, WU = H.copy(), HU.copy()
         W[G:-G], WU[G:-G] = h1, hu1
@@ -148,11 +186,20 @@ def solve_1d(scene, s: ReferenceSettings, h0=None, t_out=None, log=None) -> Run1
         H[G:-G] = hn
         HU[G:-G] = np.where(stop, 0.0, hun)
         outflow += 0.5 * dt * (b1 + b2)
+        t_prev, dt_prev = t, dt
         t = t_next if dt == t_next - t else t + dt
         steps += 1
+        if not (np.isfinite(hn).all() and np.isfinite(HU[G:-G]).all()):
+            blowup_non_finite(H[G:-G], HU[G:-G])
         if log is not None and s.progress and _time.perf_counter() - last > 2.0:
             last = _time.perf_counter()
             log(f"reference: t = {t:.4f} / {scene.t_max}, step {steps}")
+    if dt_prev is not None:  # the last step, on the state it produced
+        rfield = rate_field_1d(H[G:-G], HU[G:-G], kp, dx, s.h_dry)
+        c_post = float(rfield.max()) * dt_prev
+        courant_post_max = max(courant_post_max, c_post)
+        if not c_post <= BLOWUP_COURANT:
+            blowup_cfl(rfield, dt_prev, t_prev, "the speeds grew within the step (blow-up)", steps)
     v1 = H[G:-G].sum() * dx
     diag = {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
     stats = {
@@ -162,6 +209,9 @@ def solve_1d(scene, s: ReferenceSettings, h0=None, t_out=None, log=None) -> Run1
         "volume_final": float(v1),
         "outflow": float(outflow),
         "volume_error_rel": float((v1 + outflow - v0) / v0) if v0 > 0 else 0.0,
+        "courant_max": float(courant_max),
+        "courant_post_max": float(courant_post_max),
+        "t_reached": float(t),
         "nx": nx,
         "dx": dx,
     }

@@ -19,6 +19,11 @@ Scheme, per SSP-RK2 stage (U1 = E(U^n), U^{n+1} = (U^n + E(U1)) / 2):
   * cells with h <= h_dry carry no momentum.
 Only the bounding box of wet cells plus a 2-cell margin (+2 ghost layers) is computed. Boundaries are open
 (zero-gradient ghosts); the mass crossing them is accumulated as `outflow`.
+
+Blow-up detection (both solvers): a step whose Courant number dt * max((|u|+c)/dx + (|v|+c)/dy) exceeds
+COURANT_LIMIT on the state it starts from (a forced time step, e.g. settings built without validation), a state
+that turns non-finite, or one whose wave speeds grew so fast within a step that the step just taken ran at a Courant
+number above BLOWUP_COURANT on the state it produced, raises SolverBlowUp naming the time, the step and the cell.
 """
 from __future__ import annotations
 
@@ -30,6 +35,67 @@ import numpy as np
 
 from .numerics import earth_pressure_coefficients, faces, hll, sign_dead_zone
 from .settings import ReferenceSettings
+
+
+COURANT_LIMIT = 1.0  # dt * max rate on the state a step starts from: the scheme's limit (settings: cfl in (0, 1])
+# dt * max rate on the state a step produced, above which the step counts as a blow-up. Healthy runs exceed cfl
+# there: accelerating flows by a few per cent (the speed grows by g_x dt per step), and the first steps of a pile
+# released at rest by up to ~4x at cfl = 1 (thin cell-averaged rim cells get a front-velocity overshoot of ~3 sqrt(g_z
+# H0); <= 0.9 at cfl <= 0.5), see docs/stress.md. A genuine blow-up grows geometrically and passes any such bound
+# within a few steps; the largest value a run reached is stats['courant_post_max'].
+BLOWUP_COURANT = 10.0
+
+
+class SolverBlowUp(FloatingPointError):
+    """The reference solver's state turned non-finite, or a step ran past its CFL limit.
+
+    Attributes: reason ('non-finite' | 'cfl'), t (simulated time at which it was detected), step (the step that
+    produced it, 1-based; 0 before the first step), t_start (that step's start time), cell ((i,) in 1D, (i, j) in
+    2D), position ((x,) or (x, y) of the cell centre), quantity ('h', 'hu', 'hv' or 'rate'), value, courant
+    (the Courant number; None for a non-finite state).
+    """
+
+    def __init__(self, reason, t, step, cell, position, quantity, value, courant=None, t_start=None,
+                 detail="", units=("s", "m")):
+        self.reason = reason
+        self.t = float(t)
+        self.step = int(step)
+        self.t_start = None if t_start is None else float(t_start)
+        self.cell = tuple(int(c) for c in cell)
+        self.position = tuple(float(p) for p in position)
+        self.quantity = quantity
+        self.value = float(value)
+        self.courant = None if courant is None else float(courant)
+        ts, xs = units
+        cell_txt = (f"cell i = {self.cell[0]}" if len(self.cell) == 1 else
+                    f"cell (i, j) = ({', '.join(str(c) for c in self.cell)})")
+        pos_txt = (f"x = {self.position[0]:.6g}" if len(self.position) == 1 else
+                   f"(x, y) = ({', '.join(f'{p:.6g}' for p in self.position)})")
+        if xs:
+            pos_txt += f" {xs}"
+        when = f"t={self.t:.6g}{(' ' + ts) if ts else ''} (step {self.step}"
+        if self.t_start is not None and self.step > 0:
+            when += f", started at t={self.t_start:.6g}"
+        when += ")"
+        if reason == "non-finite":
+            what = "non-finite depth" if quantity == "h" else f"non-finite {quantity}"
+            head = f"reference solver blow-up: {what} ({self.value}) at {when}"
+        else:
+            head = (f"reference solver CFL violation: Courant number {self.courant:.4g} at {when}")
+        msg = f"{head}, {cell_txt} at {pos_txt}"
+        if detail:
+            msg += f"; {detail}"
+        super().__init__(msg)
+
+
+def first_non_finite(arrays: dict):
+    """(name, index tuple, value) of the first non-finite entry among the named arrays (same shape), else None."""
+    for name, a in arrays.items():
+        bad = ~np.isfinite(a)
+        if bad.any():
+            idx = tuple(int(k) for k in np.argwhere(bad)[0])
+            return name, idx, float(a[idx])
+    return None
 
 
 @dataclass
@@ -267,12 +333,17 @@ def explicit_stage(h, hu, hv, dt, dx, dy, ph: Physics2D, order: int, limiter: st
     return h_new, hu_new, hv_new, boundary_flux, held
 
 
-def max_rate(h, hu, hv, dx, dy, ph: Physics2D) -> float:
-    """max over cells of (|u| + c)/dx + (|v| + c)/dy (1/s), c = sqrt(k_max g_z h)."""
+def rate_field(h, hu, hv, dx, dy, ph: Physics2D) -> np.ndarray:
+    """Per cell (|u| + c)/dx + (|v| + c)/dy (1/s), c = sqrt(k_max g_z h): dt times it is the cell's Courant number."""
     u, v = _velocities(h, hu, hv, ph.h_dry)
     kmax = 1.0 if ph.earth_pressure == "unity" else max(ph.k_pass, ph.k_act, ph.k_zero)
     c = np.sqrt(kmax * ph.gz * h)
-    r = (np.abs(u) + c) / dx + (np.abs(v) + c) / dy
+    return (np.abs(u) + c) / dx + (np.abs(v) + c) / dy
+
+
+def max_rate(h, hu, hv, dx, dy, ph: Physics2D) -> float:
+    """max over cells of (|u| + c)/dx + (|v| + c)/dy (1/s), c = sqrt(k_max g_z h)."""
+    r = rate_field(h, hu, hv, dx, dy, ph)
     return float(r.max()) if r.size else 0.0
 
 
@@ -395,6 +466,34 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
     stationary = False
     margin = 2
     pool = None
+    t_prev, dt_prev, prev_box = 0.0, None, None
+    courant_max = 0.0  # largest Courant number of a step on the state it started from (cfl; less if cut by an output)
+    courant_post_max = 0.0  # ... on the state it produced
+
+    def blowup_non_finite(i_off, j_off, h, hu, hv, rfield=None):
+        if pool is not None:
+            pool.shutdown(wait=False)
+        arrays = {"h": h, "hu": hu, "hv": hv}
+        if rfield is not None:
+            arrays["rate"] = rfield  # finite h, hu, hv but a non-finite wave speed: h < 0 (sqrt)
+        name, (ii, jj), value = first_non_finite(arrays)
+        i, j = i_off + ii, j_off + jj
+        raise SolverBlowUp("non-finite", t, steps, (i, j), (xs[i], ys[j]), name, value, t_start=t_prev,
+                           detail=f"h = {h[ii, jj]:.4g} m, hu = {hu[ii, jj]:.4g} m^2/s, hv = {hv[ii, jj]:.4g} m^2/s")
+
+    def blowup_cfl(rfield, i_off, j_off, dt_used, t_start, why, step, before=False):
+        if pool is not None:
+            pool.shutdown(wait=False)
+        ii, jj = np.unravel_index(int(np.argmax(rfield)), rfield.shape)
+        i, j = i_off + int(ii), j_off + int(jj)
+        r = float(rfield[ii, jj])
+        detail = (f"{why}: dt = {dt_used:.4g} s, (|u|+c)/dx + (|v|+c)/dy = {r:.4g} 1/s there "
+                  f"(h = {H[G + i, G + j]:.4g} m)")
+        raise SolverBlowUp("cfl", t_start if before else t, step, (i, j), (xs[i], ys[j]), "rate", r,
+                           courant=r * dt_used, t_start=t_start, detail=detail)
+
+    if not (np.isfinite(H).all() and np.isfinite(HU).all() and np.isfinite(HV).all()):  # a non-finite h0/hu0/hv0
+        blowup_non_finite(0, 0, H[G:-G, G:-G], HU[G:-G, G:-G], HV[G:-G, G:-G])
     if s.threads > 1:
         from concurrent.futures import ThreadPoolExecutor
 
@@ -436,12 +535,29 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         # the time step comes from the active box in both modes, so wet_box=false gives bit-identical results
         a0, a1, b0, b1 = abox
         rs = (slice(a0, a1), slice(b0, b1))
-        rate = max_rate(Hi[rs], HU[G:-G, G:-G][rs], HV[G:-G, G:-G][rs], dx, dy, ph)
+        rfield = rate_field(Hi[rs], HU[G:-G, G:-G][rs], HV[G:-G, G:-G][rs], dx, dy, ph)
+        rate = float(rfield.max()) if rfield.size else 0.0
+        if not math.isfinite(rate):  # a non-finite state (e.g. a non-finite h0): name its first bad cell
+            blowup_non_finite(a0, b0, Hi[rs], HU[G:-G, G:-G][rs], HV[G:-G, G:-G][rs], rfield)
+        if dt_prev is not None:
+            # the step just taken, on the state it produced, over the cells whose rate set its dt (the others were
+            # at rest, held, and unchanged): speeds that grew faster than any physical acceleration
+            c0, c1, d0, d1 = max(a0, prev_box[0]), min(a1, prev_box[1]), max(b0, prev_box[2]), min(b1, prev_box[3])
+            if c0 < c1 and d0 < d1:
+                sub = rfield[c0 - a0:c1 - a0, d0 - b0:d1 - b0]
+                c_post = float(sub.max()) * dt_prev
+                courant_post_max = max(courant_post_max, c_post)
+                if c_post > BLOWUP_COURANT:
+                    blowup_cfl(sub, c0, d0, dt_prev, t_prev, "the speeds grew within the step (blow-up)", steps)
         t_next = min(t_snap[k_snap] if k_snap < n_t else scene.t_max,
                      diag_times[k_diag] if k_diag < len(diag_times) else scene.t_max)
         dt = s.cfl / rate if rate > 0 else t_next - t
         if t + dt >= t_next - 1e-12 * max(1.0, t_next):
             dt = t_next - t
+        if rate * dt > COURANT_LIMIT * (1.0 + 1e-12):  # a forced time step (cfl > 1: settings not validated)
+            blowup_cfl(rfield, a0, b0, dt, t, f"the time step exceeds the CFL limit {COURANT_LIMIT:g} "
+                       f"(reference.cfl={s.cfl:g})", steps + 1, before=True)
+        courant_max = max(courant_max, rate * dt)
 
         h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter, pool)
         w_h = h0b.copy()
@@ -467,11 +583,12 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         HU[inner] = hun
         HV[inner] = hvn
         outflow += 0.5 * dt * (b1 + b2)
+        t_prev, dt_prev, prev_box = t, dt, abox
         t = t + dt if dt != t_next - t else t_next
         steps += 1
         cells_updated += (i1 - i0) * (j1 - j0)
-        if not np.isfinite(hn).all():  # pragma: no cover - a bug, never expected
-            raise FloatingPointError(f"non-finite depth at t={t:.6g} s (step {steps})")
+        if not (np.isfinite(hn).all() and np.isfinite(hun).all() and np.isfinite(hvn).all()):
+            blowup_non_finite(i0, j0, hn, hun, hvn)
         if log is not None and s.progress:
             now = _time.perf_counter()
             if now - last_print > 2.0:
@@ -480,6 +597,14 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
 
     if pool is not None:
         pool.shutdown()
+    if dt_prev is not None:  # the last step, on the state it produced
+        c0, c1, d0, d1 = prev_box
+        rfield = rate_field(H[G:-G, G:-G][c0:c1, d0:d1], HU[G:-G, G:-G][c0:c1, d0:d1], HV[G:-G, G:-G][c0:c1, d0:d1],
+                            dx, dy, ph)
+        c_post = float(rfield.max()) * dt_prev
+        courant_post_max = max(courant_post_max, c_post)
+        if not c_post <= BLOWUP_COURANT:
+            blowup_cfl(rfield, c0, d0, dt_prev, t_prev, "the speeds grew within the step (blow-up)", steps)
     wall = _time.perf_counter() - t_wall0
     v_end = float(H.sum()) * dx * dy
     diag = {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
@@ -492,6 +617,8 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         "outflow_m3": outflow,
         "volume_error_rel": (v_end + outflow - v0) / v0 if v0 > 0 else 0.0,
         "stationary_at_end": bool(stationary),
+        "courant_max": float(courant_max),
+        "courant_post_max": float(courant_post_max),
         "t_reached": float(t),
         "nx": nx,
         "ny": ny,
