@@ -10,7 +10,7 @@ TRAIN_ARGS ?= experiment=sh1d_fast
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install train test test-slow stress bench reference clean
+.PHONY: install train test test-slow stress stress-report bench reference clean
 
 install: $(STAMP)
 
@@ -32,6 +32,10 @@ test-slow: install
 
 stress: install
 	$(PY) -m pytest tests/stress -m "stress" -q $(ARGS)
+
+# the reference solver under stress at meaningful sizes: benchmarks/results/reference_stress.csv + docs/stress.md
+stress-report: install
+	$(PY) -m benchmarks.reference_stress $(ARGS)
 
 bench: install
 	$(PY) -m benchmarks.run $(ARGS)

@@ -92,7 +92,7 @@ SCENARIOS = [
     S("speed_jump_step_20", 2, "hu x 1e4 in one cell at step 20: finite, but the speeds explode",
       dict(zeta_deg=35.0, t_max=0.3), dict(dx=0.005, wet_box=False), expect="detect",
       inject=("jump", 20, (0.05, 0.02))),
-    S("titan2d_like_k_act_negative", 2, "TITAN2D-like with phi = 24, delta = 40: k_act < 0, c = sqrt(k g h) is NaN",
+    S("titan2d_like_k_act_negative", 2, "TITAN2D-like with phi = 24, delta = 40: k_act < 0 (c = sqrt(k g h) would be NaN)",
       dict(zeta_deg=10.0, delta_deg=40.0, t_max=0.3), dict(dx=0.005, order=1, earth_pressure="active_passive",
                                                             stopping="none"), expect="detect"),
     # ---- 1D (non-dimensional), the similarity scene (35/30, eps = 0.894, parabola H0 = R0 = 1) unless stated
@@ -227,6 +227,11 @@ def run_scenario(sc: dict, quick: bool) -> dict:
         row["wall_s"] = round(time.perf_counter() - t0, 3)
         row["steps"] = e.step
         row["status"] = ("detected: " if sc["expect"] == "detect" else "FAIL: ") + str(e)
+        return row
+    except ValueError as e:  # a setting refused before any step (the solver's up-front checks)
+        row["wall_s"] = round(time.perf_counter() - t0, 3)
+        row["steps"] = 0
+        row["status"] = ("detected: refused up front: " if sc["expect"] == "detect" else "FAIL: ") + str(e)
         return row
     except Exception as e:  # noqa: BLE001 - reported, never hidden
         row["wall_s"] = round(time.perf_counter() - t0, 3)

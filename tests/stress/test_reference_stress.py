@@ -236,20 +236,16 @@ def test_2d_invariants_for_any_physical_scene(zeta, delta, phi, H0, R0, cfl, mod
     check_2d(r, (zeta, delta, phi, H0, R0, cfl, mode))
 
 
-@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
 @pytest.mark.parametrize("phi, delta", [(0.0, 27.0), (20.0, 36.0), (24.0, 40.0)])
-def test_2d_titan2d_like_negative_active_coefficient_is_reported(phi, delta):
-    """Known limitation, found by the property test above: TITAN2D's |.| variant of the Savage-Hutter k_act/pass
+def test_2d_titan2d_like_negative_active_coefficient_is_refused_up_front(phi, delta):
+    """Found by the property test above: TITAN2D's |.| variant of the Savage-Hutter k_act/pass
     (numerics.earth_pressure_coefficients, needed because delta > phi) gives k_act <= 0 once delta exceeds phi by
-    ~13-27 deg (phi = 24: delta >= 38). Then c = sqrt(k g_z h) is NaN in the first expanding cell: the run must stop
-    at once with the blow-up error naming a cell of the pile, never return NaN."""
+    ~13-27 deg (phi = 24: delta >= 38). c = sqrt(k g_z h) would be NaN in the first expanding cell, so the solver
+    refuses the setting before any step with a one-line reason."""
     assert earth_pressure_coefficients(math.radians(phi), math.radians(delta))[0] <= 0.0
     scene = pile(zeta_deg=10.0, delta_deg=delta, phi_deg=phi, t_max=0.2)
-    with pytest.raises(SolverBlowUp) as e:
+    with pytest.raises(ValueError, match=r"k_act=.*<= 0.*earth_pressure=unity"):
         solve_2d(scene, ref(earth_pressure="active_passive", stopping="none", order=1))
-    err = e.value
-    assert err.reason == "non-finite" and err.step <= 2
-    assert math.hypot(*err.position) < scene.R0 + 0.05  # at the pile's rim
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -167,6 +167,12 @@ class Physics2D:
     @classmethod
     def from_scene(cls, scene, s: ReferenceSettings) -> "Physics2D":
         ka, kp, k0 = earth_pressure_coefficients(scene.phi, scene.delta)
+        if s.earth_pressure == "active_passive" and not ka > 0:
+            # c = sqrt(k_act g_z h) would be NaN at the first expanding cell: refuse before any step
+            raise ValueError(
+                f"reference.earth_pressure=active_passive gives k_act={ka:.3g} <= 0 for phi={math.degrees(scene.phi):g} deg, "
+                f"delta={math.degrees(scene.delta):g} deg (TITAN2D's formula breaks once delta exceeds phi by ~13-27 deg); "
+                "use reference.earth_pressure=unity")
         return cls(scene.g_x, scene.g_z, math.tan(scene.delta), math.sin(scene.phi), s.earth_pressure,
                    ka, kp, k0, s.stopping, s.sign_dead_zone, s.h_dry)
 
