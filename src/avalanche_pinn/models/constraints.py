@@ -26,9 +26,10 @@ class HardInitialCondition(nn.Module):
 
     def _initial(self, coords: torch.Tensor):
         """h0 and its spatial derivatives (no parameters involved: a small separate graph)."""
-        space = [coords[:, i].detach().requires_grad_(True) for i in range(coords.shape[1] - 1)]
-        h0 = self.scene.initial_depth(*space, **self._h0_kwargs).to(coords.dtype)
-        grads = torch.autograd.grad(h0.sum(), space, allow_unused=True)
+        with torch.enable_grad():  # also under no_grad (evaluation of the tangents)
+            space = [coords[:, i].detach().requires_grad_(True) for i in range(coords.shape[1] - 1)]
+            h0 = self.scene.initial_depth(*space, **self._h0_kwargs).to(coords.dtype)
+            grads = torch.autograd.grad(h0.sum(), space, allow_unused=True)
         grads = [torch.zeros_like(s) if g is None else g for g, s in zip(grads, space)]
         return h0.detach(), grads
 
