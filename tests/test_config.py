@@ -99,6 +99,14 @@ def test_presets_compose_and_validate(preset):
         assert (cfg.trainer.epochs, cfg.trainer.lbfgs_steps) == (500000, 1000)
 
 
+@pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4", "pseudo2d_15", "pseudo2d_20", "pseudo2d_30"])
+def test_data_free_preset_composes_on_every_2d_scene_without_data_or_reference_envelope(case):
+    cfg = compose(["experiment=data_free", f"case={case}"])
+    validate(cfg)
+    assert cfg.case.name == case and cfg.loss.w_data == 0.0
+    assert cfg.data.collocation_region == "kinematic" and cfg.model.hard_ic
+
+
 @pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4"])
 def test_2d_scenes_compose_with_the_papers_settings(case):
     cfg = compose([f"case={case}"])
