@@ -103,18 +103,11 @@ class LossConfig:
     w_bc: float
     w_data: float
     w_volume: float = 0.0
-    momentum_scaling: str = "none"
-    depth_floor_fraction: float = 0.02
 
     def __post_init__(self):
-        _require(self.momentum_scaling in ("none", "depth"),
-                 f"loss.momentum_scaling={self.momentum_scaling!r}: expected none|depth")
         for f in dataclasses.fields(self):
-            if f.name == "momentum_scaling":
-                continue
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
-        _require(self.depth_floor_fraction > 0, f"loss.depth_floor_fraction={self.depth_floor_fraction} must be > 0")
 
 
 @dataclass

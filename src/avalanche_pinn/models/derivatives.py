@@ -101,17 +101,12 @@ def fields_2d(net, coords: torch.Tensor, strategy: str) -> sh2d.Fields2D:
     return sh2d.Fields2D(out[:, 0], out[:, 1], out[:, 2], h_x, h_y, h_t, u_x, u_y, u_t, v_x, v_y, v_t)
 
 
-def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strategy: str,
-                 with_depth: bool = False):
-    """R_mass, R_x, R_y at coords (N, 3) = (x, y, t); outputs of net are (h, u, v).
-
-    with_depth: return (residuals, h) -- the depth at the same points, for depth-scaled losses."""
+def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strategy: str) -> dict[str, torch.Tensor]:
+    """R_mass, R_x, R_y at coords (N, 3) = (x, y, t); outputs of net are (h, u, v)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown derivative strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     if strategy != "per_flux":
-        f = fields_2d(net, coords, strategy)
-        res = sh2d.residuals(f, constants)
-        return (res, f.h) if with_depth else res
+        return sh2d.residuals(fields_2d(net, coords, strategy), constants)
     # The paper's way: every composite flux differentiated through the graph on its own.
     coords = coords.detach().requires_grad_(True)
     out = net(coords)
@@ -124,5 +119,4 @@ def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strateg
         "x_t": g["hu"][:, 2], "x_div": g["huu_p"][:, 0] + g["huv"][:, 1],
         "y_t": g["hv"][:, 2], "y_div": g["huv"][:, 0] + g["hvv_p"][:, 1],
     }
-    res = sh2d.residuals(f, constants, divergences)
-    return (res, h) if with_depth else res
+    return sh2d.residuals(f, constants, divergences)

@@ -51,8 +51,6 @@ class PINNModule(L.LightningModule):
             self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
                                                     float(physics_cfg["shear_smoothing"]))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
-        self.momentum_scaling = str(loss_cfg.get("momentum_scaling", "none"))
-        self.depth_floor = float(loss_cfg.get("depth_floor_fraction", 0.02)) * float(getattr(scene, "H0", 1.0))
         self.optim_cfg = dict(optim_cfg)
         self.adam_steps = int(adam_steps)
         self.evaluator = evaluator  # callable(net) -> dict of validation scalars (exact/reference error)
@@ -86,17 +84,7 @@ class PINNModule(L.LightningModule):
         active = self.active_terms(points)
         outputs = self.net.outputs
         if "pde" in active:
-            if self.momentum_scaling == "depth" and self.scene.dimension == 2:
-                residuals, h = derivatives.residuals_2d(self.net, self.constants, points.collocation, self.strategy,
-                                                        with_depth=True)
-                # momentum residuals are O(h): divided by the local depth (floored, not differentiated) they become
-                # accelerations, so a thin deposit that should stop weighs as much as the tall pile that collapses
-                scale = self.scene.H0 / (h.detach() + self.depth_floor)
-                for name in ("x_momentum", "y_momentum"):
-                    residuals[name] = residuals[name] * scale
-            else:
-                residuals = self.residuals(points.collocation)
-            terms["pde"] = sum(r.square().mean() for r in residuals.values())
+            terms["pde"] = sum(r.square().mean() for r in self.residuals(points.collocation).values())
         if "ic" in active:
             out = self.net(points.ic)
             # h = h0 and the material at rest; a velocity output's target is 0
