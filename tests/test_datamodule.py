@@ -70,3 +70,12 @@ def test_volume_quadrature_times_cover_the_whole_window_one_per_slice():
     assert slice_of.tolist() == [0.0, 1.0, 2.0, 3.0]  # stratified: late times always constrained
     # the midpoint grid's cells tile the domain
     assert dm.volume_cell_area * 24 == pytest.approx((scene.x_max - scene.x_min) * (scene.y_max - scene.y_min))
+
+
+def test_mixed_times_are_half_uniform_half_beta():
+    scene, dm = make(time_distribution="mixed", beta_a=1.0, beta_b=3.0)
+    t = dm._times(40000) / scene.t_max
+    # mean of U(0,1) is 1/2 and of Beta(1,3) is 1/4: the half-half mixture has 3/8; P(t > 1/2) = (1/2 + 1/8) / 2
+    assert float(t.mean()) == pytest.approx(0.375, abs=0.01)
+    assert float((t > 0.5).float().mean()) == pytest.approx(0.3125, abs=0.01)
+    assert float(t.min()) >= 0.0 and float(t.max()) <= 1.0

@@ -4,7 +4,7 @@ n_collocation: 50000
 n_ic: 5000
 n_bc: 4000
 resample_every: 500
-time_distribution: beta
+time_distribution: beta   # uniform | beta | mixed (half uniform, half Beta)
 beta_a: 1.0
 beta_b: 3.0
 # sparse deposit data: a CSV (x, y, t, h in SI) or null for the case's points sampled from the reference

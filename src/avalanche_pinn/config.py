@@ -90,7 +90,8 @@ class DataConfig:
             _number("data", k, getattr(self, k), int)
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.n_collocation >= 1, f"data.n_collocation={self.n_collocation} must be >= 1")
-        _require(self.time_distribution in ("uniform", "beta"), f"data.time_distribution={self.time_distribution!r}: expected uniform|beta")
+        _require(self.time_distribution in ("uniform", "beta", "mixed"),
+                 f"data.time_distribution={self.time_distribution!r}: expected uniform|beta|mixed")
         for k in ("beta_a", "beta_b"):
             _number("data", k, getattr(self, k))
             _require(getattr(self, k) > 0, f"data.{k}={getattr(self, k)} must be > 0")

@@ -37,7 +37,7 @@ class _Steps(torch.utils.data.Dataset):
 
 
 class PointsDataModule(L.LightningDataModule):
-    """Samples a scene's points: space uniform over the domain, t uniform or Beta(a, b) over [0, t_max]."""
+    """Samples a scene's points: space uniform over the domain, t uniform, Beta(a, b) or half of each over [0, t_max]."""
 
     def __init__(self, scene, n_collocation: int, n_ic: int, n_bc: int, seed: int, resample_every: int = 0,
                  time_distribution: str = "uniform", beta_a: float = 1.0, beta_b: float = 3.0,
@@ -76,6 +76,13 @@ class PointsDataModule(L.LightningDataModule):
     def _times(self, n: int) -> torch.Tensor:
         if self.time_distribution == "uniform":
             return self._uniform(n, 0.0, self.scene.t_max)
+        if self.time_distribution == "mixed":  # half uniform, half Beta: the early transient and the late deposit
+            n_uniform = n // 2
+            mixed = torch.cat([self._uniform(n_uniform, 0.0, self.scene.t_max), self._beta_times(n - n_uniform)])
+            return mixed[torch.randperm(n, generator=self.generator, device=self.device)]
+        return self._beta_times(n)
+
+    def _beta_times(self, n: int) -> torch.Tensor:
         # Beta(a, b) by the ratio of Gammas, drawn from this module's generator (torch's Beta takes none).
         a, b = self.beta
         u = self._gamma(n, a)
