@@ -63,6 +63,28 @@ def run(points_1d: int, points_2d: int, repeats: int, device: torch.device) -> p
             seconds = time_steps(step, repeats, device)
             rows.append({"dimension": dim, "strategy": strategy, "points": len(coords), "step_ms": 1000 * seconds})
             print(f"{dim}D {strategy:9s} {len(coords):6d} points: {1000 * seconds:8.2f} ms/step", flush=True)
+    # torch.compile of the forward-tangent loss (the reverse paths' double backward does not compile)
+    for dim, net, coords in ((1, net1, x1), (2, net2, x2)):
+        def loss_of(c):
+            res = (derivatives.residuals_1d(net, sc, c1, c, "forward") if dim == 1
+                   else derivatives.residuals_2d(net, c2, c, "forward"))
+            return sum(r.square().mean() for r in res.values())
+        compiled = torch.compile(loss_of)
+        def step():
+            net.zero_grad(set_to_none=True)
+            compiled(coords).backward()
+        try:
+            started = time.perf_counter()
+            step()  # compiles
+            compile_s = time.perf_counter() - started
+            seconds = time_steps(step, repeats, device)
+        except Exception as err:  # noqa: BLE001 - a platform without a working compiler: reported, not fatal
+            print(f"{dim}D forward+compile failed: {type(err).__name__}: {err}"[:200], flush=True)
+            continue
+        rows.append({"dimension": dim, "strategy": "forward+compile", "points": len(coords), "step_ms": 1000 * seconds,
+                     "compile_s": compile_s})
+        print(f"{dim}D forward+compile {len(coords):6d} points: {1000 * seconds:8.2f} ms/step "
+              f"(compiled in {compile_s:.1f} s)", flush=True)
     frame = pd.DataFrame(rows)
     for dim in (1, 2):
         base = frame.loc[(frame.dimension == dim) & (frame.strategy == "per_flux"), "step_ms"].iloc[0]

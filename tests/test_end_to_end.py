@@ -117,3 +117,26 @@ def test_lbfgs_resampling_draws_new_points_and_restarts_its_history(tmp_path, ti
     assert not torch.equal(seen["before"], seen["after"])
     history = pd.read_csv(tmp_path / "loss_history.csv")
     assert history.loc[history.stage == "lbfgs", "loss"].notna().all()
+
+
+def test_compiled_pde_loss_matches_the_eager_one(tiny_overrides):
+    from avalanche_pinn.models.pinn_module import PINNModule
+    from avalanche_pinn.scenes import build_scene
+
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "physics.derivatives=forward", "physics.compile=true",
+                   "model.width=8", "model.depth=2"])
+    scene = build_scene(cfg.case)
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 1)
+    coords = torch.rand(64, 2) * torch.tensor([18.0, 4.0]) + torch.tensor([-8.0, 0.0])
+    compiled = module._pde_loss(coords)
+    eager = module._pde_mean_square(coords)
+    torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-7)
+    (g_compiled,) = torch.autograd.grad(compiled, module.net.layers[0].weight)
+    (g_eager,) = torch.autograd.grad(eager, module.net.layers[0].weight)
+    torch.testing.assert_close(g_compiled, g_eager, rtol=1e-4, atol=1e-6)
+
+
+def test_compile_with_a_reverse_strategy_is_refused(tmp_path, tiny_overrides):
+    with pytest.raises(ConfigError, match="physics.compile=true needs physics.derivatives=forward"):
+        train(compose(["case=sh1d_coupled", *tiny_overrides, "physics.derivatives=per_flux", "physics.compile=true"]),
+              tmp_path)

@@ -168,9 +168,14 @@ class PhysicsConfig:
     sign_smoothing: float
     velocity_smoothing: float = 1e-3
     shear_smoothing: float = 1e-2
+    compile: bool = False
 
     def __post_init__(self):
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")
+        _require(isinstance(self.compile, bool), f"physics.compile={self.compile!r} must be true or false")
+        _require(not self.compile or self.derivatives == "forward",
+                 f"physics.compile=true needs physics.derivatives=forward (got {self.derivatives}): torch.compile "
+                 "cannot trace the double backward of the reverse-mode paths")
         _number("physics", "sign_smoothing", self.sign_smoothing)
         for k in ("sign_smoothing", "velocity_smoothing", "shear_smoothing"):
             _number("physics", k, getattr(self, k))

@@ -45,6 +45,9 @@ class PINNModule(L.LightningModule):
         # the volume the PDE conserves: that of the initial depth the network starts from
         self.initial_volume = (scene.initial_volume(edge) if self.hard_ic else scene.volume) if scene.dimension == 2 else None
         self.strategy = str(physics_cfg["derivatives"])
+        # torch.compile of the PDE loss (forward strategy only: the reverse paths' double backward does not compile)
+        self.compile = bool(physics_cfg.get("compile", False))
+        self._compiled_pde = None
         if scene.dimension == 1:
             self.constants = scene.constants(float(physics_cfg["sign_smoothing"]))
         else:
@@ -79,12 +82,22 @@ class PINNModule(L.LightningModule):
             return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy, prescribed)
         return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy)
 
+    def _pde_mean_square(self, coords: torch.Tensor) -> torch.Tensor:
+        return sum(r.square().mean() for r in self.residuals(coords).values())
+
+    def _pde_loss(self, coords: torch.Tensor) -> torch.Tensor:
+        if not self.compile:
+            return self._pde_mean_square(coords)
+        if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
+            self._compiled_pde = torch.compile(self._pde_mean_square)
+        return self._compiled_pde(coords)
+
     def loss_terms(self, points) -> dict[str, torch.Tensor]:
         terms: dict[str, torch.Tensor] = {}
         active = self.active_terms(points)
         outputs = self.net.outputs
         if "pde" in active:
-            terms["pde"] = sum(r.square().mean() for r in self.residuals(points.collocation).values())
+            terms["pde"] = self._pde_loss(points.collocation)
         if "ic" in active:
             out = self.net(points.ic)
             # h = h0 and the material at rest; a velocity output's target is 0
