@@ -140,3 +140,13 @@ def test_compile_with_a_reverse_strategy_is_refused(tmp_path, tiny_overrides):
     with pytest.raises(ConfigError, match="physics.compile=true needs physics.derivatives=forward"):
         train(compose(["case=sh1d_coupled", *tiny_overrides, "physics.derivatives=per_flux", "physics.compile=true"]),
               tmp_path)
+
+
+def test_exponential_schedule_ends_the_adam_stage_at_the_final_factor(tmp_path, tiny_overrides):
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=20", "optim.scheduler=exponential",
+                   "optim.final_lr_factor=0.01", "trainer.log_every=1"])
+    train(cfg, tmp_path)
+    history = pd.read_csv(tmp_path / "loss_history.csv")
+    lr0 = float(cfg.optim.lr)
+    assert history.lr.iloc[0] == pytest.approx(lr0 * 0.01 ** (1 / 20))  # logged after the first step
+    assert history.lr.iloc[-1] == pytest.approx(lr0 * 0.01, rel=1e-6)

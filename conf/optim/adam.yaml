@@ -1,8 +1,10 @@
-# Adam at a fixed learning rate (paper 1D); scheduler: none | plateau (ReduceLROnPlateau on the total loss)
+# Adam at a fixed learning rate (paper 1D); scheduler: none | plateau (ReduceLROnPlateau on the total loss) | exponential
 lr: 1.0e-3
 scheduler: none
 plateau_factor: 0.5
 plateau_patience: 5000
+# scheduler=exponential: lr decays smoothly to lr * final_lr_factor at the end of the Adam stage
+final_lr_factor: 0.1
 # second stage (its length is trainer.lbfgs_steps): L-BFGS with a strong-Wolfe line search
 lbfgs_lr: 1.0
 lbfgs_history: 50

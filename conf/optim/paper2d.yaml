@@ -4,6 +4,8 @@ lr: 1.0e-3
 scheduler: plateau
 plateau_factor: 0.5
 plateau_patience: 5000
+# scheduler=exponential: lr decays smoothly to lr * final_lr_factor at the end of the Adam stage
+final_lr_factor: 0.1
 lbfgs_lr: 1.0
 lbfgs_history: 50
 # > 0: fresh collocation points every N L-BFGS steps (and its curvature history dropped), so a long L-BFGS stage does

@@ -117,6 +117,7 @@ class OptimConfig:
     scheduler: str = "none"
     plateau_factor: float = 0.5
     plateau_patience: int = 5000
+    final_lr_factor: float = 0.1
     lbfgs_lr: float = 1.0
     lbfgs_history: int = 50
     lbfgs_resample_every: int = 0
@@ -125,7 +126,10 @@ class OptimConfig:
     def __post_init__(self):
         _number("optim", "lr", self.lr)
         _require(self.lr > 0, f"optim.lr={self.lr} must be > 0")
-        _require(self.scheduler in ("none", "plateau"), f"optim.scheduler={self.scheduler!r}: expected none|plateau")
+        _require(self.scheduler in ("none", "plateau", "exponential"),
+                 f"optim.scheduler={self.scheduler!r}: expected none|plateau|exponential")
+        _number("optim", "final_lr_factor", self.final_lr_factor)
+        _require(0 < self.final_lr_factor <= 1, f"optim.final_lr_factor={self.final_lr_factor} must be in (0, 1]")
         _require(0 < self.plateau_factor < 1, f"optim.plateau_factor={self.plateau_factor} must be in (0, 1)")
         _number("optim", "plateau_patience", self.plateau_patience, int)
         _require(self.lbfgs_lr > 0, f"optim.lbfgs_lr={self.lbfgs_lr} must be > 0")

@@ -158,7 +158,10 @@ class PINNModule(L.LightningModule):
             adam.step()
             scheduler = self.lr_schedulers()
             if scheduler is not None:
-                scheduler.step(loss.detach())
+                if isinstance(scheduler, torch.optim.lr_scheduler.ReduceLROnPlateau):
+                    scheduler.step(loss.detach())
+                else:
+                    scheduler.step()
             stage = "adam"
         else:
             every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
@@ -229,6 +232,11 @@ class PINNModule(L.LightningModule):
             plateau = torch.optim.lr_scheduler.ReduceLROnPlateau(adam, factor=float(cfg["plateau_factor"]),
                                                                  patience=int(cfg["plateau_patience"]))
             return optimizers, [{"scheduler": plateau, "interval": "step"}]
+        if cfg.get("scheduler", "none") == "exponential":
+            # smooth decay to lr * final_lr_factor at the end of the Adam stage (resampling makes the loss too noisy
+            # for a plateau detector on short budgets)
+            gamma = float(cfg["final_lr_factor"]) ** (1.0 / max(1, self.adam_steps))
+            return optimizers, [{"scheduler": torch.optim.lr_scheduler.ExponentialLR(adam, gamma), "interval": "step"}]
         return optimizers
 
     # -- checkpoint extras ----------------------------------------------------------------------------------
