@@ -131,7 +131,7 @@ def bench_sh1d(args) -> None:
 
 def bench_c4(args) -> None:
     over = ["experiment=c4_cpu"] + (["data.n_collocation=50000", "trainer.epochs=20000", "trainer.lbfgs_steps=1000"]
-                                    if args.gpu else [])
+                                    if args.gpu else []) + list(args.c4_overrides)
     r = train_job("c4_cpu" if not args.gpu else "c4_gpu", over, args.gpu)
     m, h = r["metrics"], r["history"]
     row = {"configuration": r["name"], "status": m.get("status"), "epochs": m.get("epochs"),
@@ -142,6 +142,8 @@ def bench_c4(args) -> None:
     pd.DataFrame([row]).to_csv(RESULTS / f"c4_time_to_accuracy{'_gpu' if args.gpu else ''}.csv", index=False)
     print(pd.DataFrame([row]).to_string(index=False))
     if not h.empty:
+        h.assign(machine=machine_label(args.gpu)).to_csv(
+            RESULTS / f"c4_error_vs_time{'_gpu' if args.gpu else ''}.csv", index=False)
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.plot(h["train_time_s"], 1000 * h["rmse_h_global_m"], "b-", label="RMSE h (mm)")
         ax.axhline(6.7, color="b", ls="--", lw=1, label="paper RMSE 6.7 mm")
@@ -160,6 +162,8 @@ def bench_c4(args) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="derivatives,sh1d,reference,c4")
+    parser.add_argument("--c4-overrides", nargs="*", default=[],
+                        help="extra train.py overrides for the C4 run, e.g. trainer.epochs=12000 (the error-vs-time curve)")
     parser.add_argument("--gpu", action="store_true")
     parser.add_argument("--paper-minutes", type=int, default=8, help="wall-clock cap of the per-flux paper-faithful run")
     args = parser.parse_args()

@@ -1,0 +1,5 @@
+# @package _global_
+# The paper's Beta(1, 3) collocation times instead of the mixture
+ablation_name: beta_time
+data:
+  time_distribution: beta
