@@ -1,7 +1,9 @@
 # @package _global_
-# C4 on 2 CPU cores (python train.py experiment=c4_cpu): the paper's network and losses (w_data = 50, ten synthetic
-# deposit points), with collocation concentrated in the space-time envelope of the material (90 % of the points),
-# the initial condition built into the output, scaled outputs, forward-mode derivatives, Adam then L-BFGS.
+# C4 on 2 CPU cores (python train.py experiment=c4_cpu; any pile or strip with case=...): the paper's network and
+# losses (w_data = 50, ten synthetic deposit points) plus measured ingredients (README "2D: C4 on the CPU"):
+# collocation concentrated in the space-time envelope of the material (90 % of the points), the initial pile built
+# into the output with a smoothed rim, a logarithmic time input, scaled outputs, forward-mode derivatives, Adam
+# with an exponential learning-rate decay, then L-BFGS.
 defaults:
   - override /case: c4
   - override /trainer: cpu2d
@@ -13,22 +15,30 @@ data:
   collocation_region: envelope
   envelope_fraction: 0.9
   ic_focus_fraction: 0.5
+  # half uniform, half Beta(1, 3): the early collapse and the late deposit (which must come to rest) both get points
+  time_distribution: mixed
 trainer:
   epochs: 3000
   lbfgs_steps: 500
   val_every: 250
 loss:
-  # global volume at 4 sampled times per resample equals V0 (without it the mass drains away early in training)
+  # global volume at 4 times per resample (stratified over the window) equals V0
   w_volume: 0.1
 optim:
-  # halve the learning rate after 300 epochs without improvement (the paper's 5,000 never triggers in this budget)
-  plateau_patience: 300
+  # 1e-3 decaying to 1e-4 over the Adam stage (resampling makes the loss too noisy for the plateau detector)
+  scheduler: exponential
+  final_lr_factor: 0.1
 physics:
   derivatives: forward
 model:
   output_scaling: scene
-  # the initial pile built into the output (exact at t = 0; no IC loss, no trivial attractor)
+  # the initial pile built into the output (exact at t = 0; no IC loss, no trivial attractor) ...
   hard_ic: true
-  hard_ic_time: 0.05
+  # ... released within ~5 ms (u = tau N_u with tau = 1 - exp(-t / 5 ms): a longer scale holds the pile back)
+  hard_ic_time: 0.005
+  # ... with its wall smoothed over 5 mm, so the collapse's pressure gradient reaches the residual at all
+  hard_ic_edge_width: 0.005
+  # the first ~10 ms get as much input range as the slow rest of the window
+  time_warp: 0.01
   # start dry: h = H0 softplus(-7) = 0.2 mm where nothing has arrived (zero bias gives 0.15 m everywhere)
   h_bias_init: -7.0
