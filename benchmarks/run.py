@@ -134,7 +134,7 @@ def bench_c4(args) -> None:
                                     if args.gpu else []) + list(args.c4_overrides)
     r = train_job("c4_cpu" if not args.gpu else "c4_gpu", over, args.gpu)
     m, h = r["metrics"], r["history"]
-    row = {"configuration": r["name"], "status": m.get("status"), "epochs": m.get("epochs"),
+    row = {"configuration": r["name"], "overrides": " ".join(over), "status": m.get("status"), "epochs": m.get("epochs"),
            "train_time_s": m.get("train_time_s"), "rmse_h_global_m": m.get("rmse_h_global_m"),
            "iou_mean": m.get("iou_mean"), "volume_ratio_final": m.get("volume_ratio_final"),
            "time_to_paper_accuracy_s": time_to(h, PAPER_C4), "peak_rss_mb": round(r["peak_rss_mb"], 1),
