@@ -53,26 +53,25 @@ def run(points_1d: int, points_2d: int, repeats: int, device: torch.device) -> p
           + torch.tensor([-0.4, -0.4, 0.0], device=device))
     c2 = Constants2D(9.81 * math.sin(math.radians(15)), 0.0, 9.81 * math.cos(math.radians(15)),
                      math.tan(math.radians(28)), math.sin(math.radians(24)))
+    def loss_of(dim, net, coords, strategy):
+        res = (derivatives.residuals_1d(net, sc, c1, coords, strategy) if dim == 1
+               else derivatives.residuals_2d(net, c2, coords, strategy))
+        return sum(r.square().mean() for r in res.values())
+
     for strategy in derivatives.STRATEGIES:
         for dim, net, coords in ((1, net1, x1), (2, net2, x2)):
             def step():
                 net.zero_grad(set_to_none=True)
-                res = (derivatives.residuals_1d(net, sc, c1, coords, strategy) if dim == 1
-                       else derivatives.residuals_2d(net, c2, coords, strategy))
-                sum(r.square().mean() for r in res.values()).backward()
+                loss_of(dim, net, coords, strategy).backward()
             seconds = time_steps(step, repeats, device)
             rows.append({"dimension": dim, "strategy": strategy, "points": len(coords), "step_ms": 1000 * seconds})
             print(f"{dim}D {strategy:9s} {len(coords):6d} points: {1000 * seconds:8.2f} ms/step", flush=True)
     # torch.compile of the forward-tangent loss (the reverse paths' double backward does not compile)
     for dim, net, coords in ((1, net1, x1), (2, net2, x2)):
-        def loss_of(c):
-            res = (derivatives.residuals_1d(net, sc, c1, c, "forward") if dim == 1
-                   else derivatives.residuals_2d(net, c2, c, "forward"))
-            return sum(r.square().mean() for r in res.values())
         compiled = torch.compile(loss_of)
         def step():
             net.zero_grad(set_to_none=True)
-            compiled(coords).backward()
+            compiled(dim, net, coords, "forward").backward()
         try:
             started = time.perf_counter()
             step()  # compiles

@@ -39,11 +39,11 @@ class PINNModule(L.LightningModule):
                        h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
                        time_warp=float(model_cfg.get("time_warp", 0.0)))
         self.hard_ic = bool(model_cfg.get("hard_ic", False))
+        edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if (self.hard_ic and scene.dimension == 2) else 0.0
         if self.hard_ic:
-            edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if scene.dimension == 2 else 0.0
             self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge)
         # the volume the PDE conserves: that of the initial depth the network starts from
-        self.initial_volume = (scene.initial_volume(edge) if self.hard_ic else scene.volume) if scene.dimension == 2 else None
+        self.initial_volume = scene.initial_volume(edge) if scene.dimension == 2 else None
         self.strategy = str(physics_cfg["derivatives"])
         # torch.compile of the PDE loss (forward strategy only: the reverse paths' double backward does not compile)
         self.compile = bool(physics_cfg.get("compile", False))
@@ -55,6 +55,7 @@ class PINNModule(L.LightningModule):
                                                     float(physics_cfg["shear_smoothing"]))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
         self.optim_cfg = dict(optim_cfg)
+        self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
         self.adam_steps = int(adam_steps)
         self.evaluator = evaluator  # callable(net) -> dict of validation scalars (exact/reference error)
         self.history: list[dict] = []  # loss terms every log_every steps (also written to loss_history.csv)
@@ -164,7 +165,7 @@ class PINNModule(L.LightningModule):
                     scheduler.step()
             stage = "adam"
         else:
-            every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
+            every = self.lbfgs_resample_every
             if every and step > self.adam_steps and (step - self.adam_steps) % every == 0:
                 # new points change the objective: L-BFGS's curvature pairs describe the old one, so drop them
                 dm.resample()
