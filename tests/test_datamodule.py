@@ -1,4 +1,6 @@
 """Point sampling: domain, resampling, seeded sequences, checkpointed state."""
+import math
+
 import torch
 import pytest
 
@@ -79,3 +81,12 @@ def test_mixed_times_are_half_uniform_half_beta():
     assert float(t.mean()) == pytest.approx(0.375, abs=0.01)
     assert float((t > 0.5).float().mean()) == pytest.approx(0.3125, abs=0.01)
     assert float(t.min()) >= 0.0 and float(t.max()) <= 1.0
+
+
+def test_log_times_are_uniform_in_log_time():
+    scene, dm = make(time_distribution="log", log_time_scale=0.04)
+    t = dm._times(40000)
+    assert float(t.min()) >= 0.0 and float(t.max()) <= scene.t_max
+    s = torch.log1p(t / 0.04) / math.log1p(scene.t_max / 0.04)  # the map to U(0, 1)
+    assert float(s.mean()) == pytest.approx(0.5, abs=0.01)
+    assert float((s < 0.25).float().mean()) == pytest.approx(0.25, abs=0.01)

@@ -5,3 +5,10 @@ w_bc: 1.0
 w_data: 50.0
 # 2D global volume constraint: mean over a few times of ((V(t) - V0) / V0)^2 (0: off, the paper)
 w_volume: 0.0
+# causal time weighting of the PDE residual (Wang et al. 2022; models/causal.py): chunk i of causal_chunks equal
+# time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
+causal_eps: 0.0
+causal_chunks: 16
+# momentum residuals divided by (h + momentum_depth_scale) (in units of h): the velocity equation weighted evenly over
+# the wetted region instead of vanishing with h at the fronts; 0: off (the paper's conservative residuals)
+momentum_depth_scale: 0.0

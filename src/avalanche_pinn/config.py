@@ -62,6 +62,7 @@ class DataConfig:
     n_bc: int
     resample_every: int = 0
     time_distribution: str = "uniform"
+    log_time_scale: float = 0.01
     beta_a: float = 1.0
     beta_b: float = 3.0
     observations: str | None = None
@@ -90,8 +91,10 @@ class DataConfig:
             _number("data", k, getattr(self, k), int)
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.n_collocation >= 1, f"data.n_collocation={self.n_collocation} must be >= 1")
-        _require(self.time_distribution in ("uniform", "beta", "mixed"),
-                 f"data.time_distribution={self.time_distribution!r}: expected uniform|beta|mixed")
+        _require(self.time_distribution in ("uniform", "beta", "mixed", "log"),
+                 f"data.time_distribution={self.time_distribution!r}: expected uniform|beta|mixed|log")
+        _number("data", "log_time_scale", self.log_time_scale)
+        _require(self.log_time_scale > 0, f"data.log_time_scale={self.log_time_scale} must be > 0")
         for k in ("beta_a", "beta_b"):
             _number("data", k, getattr(self, k))
             _require(getattr(self, k) > 0, f"data.{k}={getattr(self, k)} must be > 0")
@@ -104,11 +107,16 @@ class LossConfig:
     w_bc: float
     w_data: float
     w_volume: float = 0.0
+    causal_eps: float = 0.0
+    causal_chunks: int = 16
+    momentum_depth_scale: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
+        _require(int(self.causal_chunks) == self.causal_chunks and self.causal_chunks >= 1,
+                 f"loss.causal_chunks={self.causal_chunks} must be an integer >= 1")
 
 
 @dataclass

@@ -126,6 +126,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     datamodule = PointsDataModule(
         scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
         resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
+        log_time_scale=float(cfg.data.get("log_time_scale", 0.01)),
         beta_a=float(cfg.data.beta_a), beta_b=float(cfg.data.beta_b),
         steps_per_epoch=min(total_steps, 1000),
         n_ic_needed=float(cfg.loss.w_ic) > 0 and not cfg.model.get("hard_ic", False),  # hard IC: no IC points

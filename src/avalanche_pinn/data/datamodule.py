@@ -37,10 +37,12 @@ class _Steps(torch.utils.data.Dataset):
 
 
 class PointsDataModule(L.LightningDataModule):
-    """Samples a scene's points: space uniform over the domain, t uniform, Beta(a, b) or half of each over [0, t_max]."""
+    """Samples a scene's points: space uniform over the domain, t uniform, Beta(a, b), half of each, or uniform in
+    log(1 + t / log_time_scale) over [0, t_max]."""
 
     def __init__(self, scene, n_collocation: int, n_ic: int, n_bc: int, seed: int, resample_every: int = 0,
                  time_distribution: str = "uniform", beta_a: float = 1.0, beta_b: float = 3.0,
+                 log_time_scale: float = 0.01,
                  steps_per_epoch: int = 1000, n_ic_needed: bool = True, n_bc_needed: bool = True,
                  observations=None, envelope=None, envelope_fraction: float = 0.9, ic_focus_fraction: float = 0.0,
                  volume_times: int = 0, volume_grid: tuple[int, int] = (48, 32)) -> None:
@@ -53,6 +55,7 @@ class PointsDataModule(L.LightningDataModule):
         self.resample_every = resample_every
         self.time_distribution = time_distribution
         self.beta = (beta_a, beta_b)
+        self.log_time_scale = float(log_time_scale)
         self.steps_per_epoch = steps_per_epoch
         self.device = torch.device("cpu")
         self.generator: torch.Generator | None = None
@@ -80,6 +83,11 @@ class PointsDataModule(L.LightningDataModule):
             n_uniform = n // 2
             mixed = torch.cat([self._uniform(n_uniform, 0.0, self.scene.t_max), self._beta_times(n - n_uniform)])
             return mixed[torch.randperm(n, generator=self.generator, device=self.device)]
+        if self.time_distribution == "log":
+            # uniform in log(1 + t / t_c): as many points in [0, t_c] as in each later factor-of-e span (the model's
+            # time_warp with the same t_c sees them uniformly)
+            t_c = self.log_time_scale
+            return t_c * torch.expm1(self._uniform(n, 0.0, 1.0) * torch.log1p(torch.tensor(self.scene.t_max / t_c)))
         return self._beta_times(n)
 
     def _beta_times(self, n: int) -> torch.Tensor:

@@ -58,15 +58,21 @@ class MLP(nn.Module):
         self.register_buffer("output_scale", scale)
         self._scaled = output_scale is not None
 
+    def warped_time(self, t: torch.Tensor) -> torch.Tensor:
+        """The time the layers see, T(t) (t itself without a warp); T(t_lo) = t_lo, T(t_hi) = t_hi."""
+        if self.time_warp <= 0:
+            return t
+        t_c, span = self.time_warp, self._t_hi - self._t_lo
+        return self._t_lo + span / math.log1p(span / t_c) * torch.log1p((t - self._t_lo).clamp_min(0.0) / t_c)
+
     def _warp(self, coords: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Coordinates with the time warped (see __init__) and dT/dt at each point (None without a warp)."""
         if self.time_warp <= 0:
             return coords, None
         t_c, span = self.time_warp, self._t_hi - self._t_lo
-        norm = span / math.log1p(span / t_c)
         elapsed = (coords[:, -1:] - self._t_lo).clamp_min(0.0)
-        warped = self._t_lo + norm * torch.log1p(elapsed / t_c)
-        return torch.cat([coords[:, :-1], warped], dim=1), norm / (t_c + elapsed[:, 0])
+        warped = self.warped_time(coords[:, -1:])
+        return torch.cat([coords[:, :-1], warped], dim=1), span / math.log1p(span / t_c) / (t_c + elapsed[:, 0])
 
     def forward(self, coords: torch.Tensor) -> torch.Tensor:
         coords, _ = self._warp(coords)

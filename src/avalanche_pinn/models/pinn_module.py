@@ -15,6 +15,7 @@ import torch
 
 from ..physics.sh2d import Constants2D
 from . import derivatives
+from .causal import causal_loss
 from .constraints import HardInitialCondition
 from .mlp import MLP
 
@@ -38,6 +39,7 @@ class PINNModule(L.LightningModule):
                        str(model_cfg.get("h_transform", "none")), output_scale=scale,
                        h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
                        time_warp=float(model_cfg.get("time_warp", 0.0)))
+        self._warped_time = self.net.warped_time  # the bare network's time warp (self.net may wrap it below)
         self.hard_ic = bool(model_cfg.get("hard_ic", False))
         edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if (self.hard_ic and scene.dimension == 2) else 0.0
         if self.hard_ic:
@@ -54,6 +56,12 @@ class PINNModule(L.LightningModule):
             self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
                                                     float(physics_cfg["shear_smoothing"]))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
+        # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
+        self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
+        self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
+        self._causal_weights: torch.Tensor | None = None  # the last step's chunk weights (logged)
+        # momentum residuals divided by (h + momentum_depth_scale) (models/derivatives.depth_scaled); 0 = off
+        self.depth_scale = float(loss_cfg.get("momentum_depth_scale", 0.0))
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
         self.adam_steps = int(adam_steps)
@@ -80,18 +88,29 @@ class PINNModule(L.LightningModule):
                 if self._prescribed is None or self._prescribed[0] is not coords:
                     self._prescribed = (coords, derivatives.prescribed_1d(self.scene, coords, self.scene.prescribed_field))
                 prescribed = self._prescribed[1]
-            return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy, prescribed)
-        return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy)
+            return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy, prescribed,
+                                            self.depth_scale)
+        return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy, self.depth_scale)
 
-    def _pde_mean_square(self, coords: torch.Tensor) -> torch.Tensor:
-        return sum(r.square().mean() for r in self.residuals(coords).values())
+    def _pde_pointwise(self, coords: torch.Tensor) -> torch.Tensor:
+        """Sum over the scene's equations of the squared residual, at each point."""
+        return sum(r.square() for r in self.residuals(coords).values())
 
     def _pde_loss(self, coords: torch.Tensor) -> torch.Tensor:
-        if not self.compile:
-            return self._pde_mean_square(coords)
-        if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
-            self._compiled_pde = torch.compile(self._pde_mean_square)
-        return self._compiled_pde(coords)
+        pointwise_fn = self._pde_pointwise
+        if self.compile:
+            if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
+                self._compiled_pde = torch.compile(self._pde_pointwise)
+            pointwise_fn = self._compiled_pde
+        pointwise = pointwise_fn(coords)
+        if self.causal_eps <= 0:
+            return pointwise.mean()
+        # chunks equal in the time the layers see (the warped time when model.time_warp > 0: short chunks over the
+        # fast early transient, where a wrong start must be caught)
+        t_min, t_max = float(self.scene.lower[-1]), float(self.scene.upper[-1])
+        loss, self._causal_weights = causal_loss(pointwise, self._warped_time(coords[:, -1]), t_min, t_max,
+                                                 self.causal_chunks, self.causal_eps)
+        return loss
 
     def loss_terms(self, points) -> dict[str, torch.Tensor]:
         terms: dict[str, torch.Tensor] = {}
@@ -195,6 +214,9 @@ class PINNModule(L.LightningModule):
         row = {"step": step, "stage": stage, "loss": float(loss.detach())}
         row.update({f"loss_{k}": float(v.detach()) for k, v in terms.items()})
         row["lr"] = adam.param_groups[0]["lr"]
+        if self._causal_weights is not None:
+            # the last chunk's weight: near 1 once the whole window is resolved
+            row["causal_weight_last"] = float(self._causal_weights[-1])
         self.history.append(row)
         # Straight to the logger: self.log would re-emit the last value at every step in between.
         self.log("loss", row["loss"], prog_bar=True, logger=False, batch_size=1)
