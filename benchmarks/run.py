@@ -90,7 +90,10 @@ def bench_sh1d(args) -> None:
         "paper_settings_forward": ["case=sh1d_coupled", "trainer.val_every=1000"],
         "sh1d_fast": ["experiment=sh1d_fast"],
     }
-    results = [train_job(f"sh1d_{name}", over, args.gpu) for name, over in jobs.items()]
+    unknown = set(args.sh1d_jobs) - set(jobs)
+    if unknown:
+        raise SystemExit(f"unknown --sh1d-jobs {sorted(unknown)}: expected some of {', '.join(jobs)}")
+    results = [train_job(f"sh1d_{name}", over, args.gpu) for name, over in jobs.items() if name in args.sh1d_jobs]
     rows = []
     for r in results:
         m = r["metrics"]
@@ -101,12 +104,17 @@ def bench_sh1d(args) -> None:
             "time_to_paper_accuracy_s": time_to(r["history"], PAPER_1D),
             "time_to_10x_below_paper_s": time_to(r["history"], PAPER_1D, 10.0),
             "peak_rss_mb": round(r["peak_rss_mb"], 1), "load_avg_1min": r["load_avg_1min"],
-            "machine": machine_label(args.gpu),
+            "machine": machine_label(args.gpu), "measured_on": time.strftime("%Y-%m-%d"),
         })
     table = pd.DataFrame(rows)
-    base = table.loc[table.configuration == "sh1d_paper_faithful", "time_to_paper_accuracy_s"].iloc[0]
-    table["speedup_to_paper_accuracy"] = base / table["time_to_paper_accuracy_s"]
-    table.to_csv(RESULTS / f"sh1d_time_to_accuracy{'_gpu' if args.gpu else ''}.csv", index=False)
+    out = RESULTS / f"sh1d_time_to_accuracy{'_gpu' if args.gpu else ''}.csv"
+    if out.is_file():  # a partial run (--sh1d-jobs) replaces its own rows and keeps the others, with their dates
+        kept = pd.read_csv(out)
+        table = pd.concat([kept[~kept.configuration.isin(table.configuration)], table], ignore_index=True)
+    if "sh1d_paper_faithful" in set(table.configuration):
+        base = table.loc[table.configuration == "sh1d_paper_faithful", "time_to_paper_accuracy_s"].iloc[0]
+        table["speedup_to_paper_accuracy"] = base / table["time_to_paper_accuracy_s"]
+    table.to_csv(out, index=False)
     print(table.to_string(index=False))
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for r in results:
@@ -165,6 +173,8 @@ def main() -> None:
     parser.add_argument("--c4-overrides", nargs="*", default=[],
                         help="extra train.py overrides for the C4 run, e.g. trainer.epochs=12000 (the error-vs-time curve)")
     parser.add_argument("--gpu", action="store_true")
+    parser.add_argument("--sh1d-jobs", nargs="*", default=["paper_faithful", "paper_settings_forward", "sh1d_fast"],
+                        help="which 1D runs (the 20k-epoch paper_settings_forward takes ~40 min on 2 cores)")
     parser.add_argument("--paper-minutes", type=int, default=8, help="wall-clock cap of the per-flux paper-faithful run")
     args = parser.parse_args()
     RESULTS.mkdir(parents=True, exist_ok=True)

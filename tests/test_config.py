@@ -105,6 +105,18 @@ def test_data_free_preset_composes_on_every_2d_scene_without_data_or_reference_e
     validate(cfg)
     assert cfg.case.name == case and cfg.loss.w_data == 0.0
     assert cfg.data.collocation_region == "kinematic" and cfg.model.hard_ic
+    assert cfg.data.time_distribution == "log"
+
+
+@pytest.mark.parametrize("ablation", sorted(p.stem for p in (CONF / "ablation").glob("*.yaml")))
+def test_every_ablation_composes_on_the_data_free_preset_and_changes_one_thing(ablation):
+    base = compose(["experiment=data_free"])
+    cfg = compose(["experiment=data_free", f"+ablation={ablation}"])
+    validate(cfg)
+    assert cfg.ablation_name == ablation
+    flat = lambda c: {f"{g}.{k}": v for g in ("model", "data", "loss") for k, v in c[g].items()}
+    changed = {k for k, v in flat(cfg).items() if flat(base)[k] != v}
+    assert len(changed) == (0 if ablation == "full" else 1), changed
 
 
 @pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4"])

@@ -1,8 +1,9 @@
 # @package _global_
 # 2D from physics alone (python train.py experiment=data_free [case=c1|c2|c3|pseudo2d_15|...]): the c4_cpu budget
-# and ingredients with no deposit data, and collocation inside a front-speed bound computed from the scene's
+# and ingredients with no deposit data, collocation inside a front-speed bound computed from the scene's
 # parameters (data.collocation_region=kinematic) instead of the reference's wetted region -- nothing here needs
-# the answer. The paper could not do this (section 5.2: the network collapsed to h = u = v = 0).
+# the answer -- and collocation times uniform in log(1 + t / 10 ms). The paper could not do this (section 5.2: the
+# network collapsed to h = u = v = 0).
 defaults:
   - c4_cpu
   - _self_
@@ -10,3 +11,8 @@ loss:
   w_data: 0.0
 data:
   collocation_region: kinematic
+  # as many points in the first 10 ms as in each later factor-of-e span, matching model.time_warp = 0.01: without
+  # data nothing else stops the network from jumping from the pile to a thin sheet within the first milliseconds
+  # (C4 mean IoU 3.5 % with the mixed times, 45 % with Beta(1, 3), 57-74 % with these; README)
+  time_distribution: log
+  log_time_scale: 0.01

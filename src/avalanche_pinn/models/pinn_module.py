@@ -103,7 +103,9 @@ class PINNModule(L.LightningModule):
                 self._compiled_pde = torch.compile(self._pde_pointwise)
             pointwise_fn = self._compiled_pde
         pointwise = pointwise_fn(coords)
-        if self.causal_eps <= 0:
+        # Adam stage only: the weights move with every evaluation, and L-BFGS's line search needs one fixed objective
+        # (with them it stalls at its first step)
+        if self.causal_eps <= 0 or self.global_step >= self.adam_steps:
             return pointwise.mean()
         # chunks equal in the time the layers see (the warped time when model.time_warp > 0: short chunks over the
         # fast early transient, where a wrong start must be caught)
