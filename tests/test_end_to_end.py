@@ -123,13 +123,14 @@ def test_compiled_pde_loss_matches_the_eager_one(tiny_overrides):
     from avalanche_pinn.models.pinn_module import PINNModule
     from avalanche_pinn.scenes import build_scene
 
+    # with the hard IC, as experiment=sh1d_fast runs it
     cfg = compose(["case=sh1d_coupled", *tiny_overrides, "physics.derivatives=forward", "physics.compile=true",
-                   "model.width=8", "model.depth=2"])
+                   "model.width=8", "model.depth=2", "model.hard_ic=true", "model.hard_ic_time=0.2"])
     scene = build_scene(cfg.case)
     module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 1)
     coords = torch.rand(64, 2) * torch.tensor([18.0, 4.0]) + torch.tensor([-8.0, 0.0])
     compiled = module._pde_loss(coords)
-    eager = module._pde_mean_square(coords)
+    eager = module._pde_pointwise(coords).mean()
     torch.testing.assert_close(compiled, eager, rtol=1e-5, atol=1e-7)
     (g_compiled,) = torch.autograd.grad(compiled, module.net.layers[0].weight)
     (g_eager,) = torch.autograd.grad(eager, module.net.layers[0].weight)
