@@ -108,28 +108,3 @@ def test_network_has_the_papers_2d_parameter_count_and_init():
     bound = math.sqrt(6 / (64 + 64))
     assert float(net.layers[2].weight.abs().max()) <= bound
 
-
-@pytest.mark.parametrize("depth_scale", [0.0, 0.05])
-def test_depth_scaled_momentum_is_the_residual_over_the_depth_on_every_path(depth_scale):
-    cfg = compose(["case=sh1d_coupled"])
-    scene = SimilarityScene1D.from_config(cfg.case)
-    constants = scene.constants(1e-3)
-    torch.manual_seed(2)
-    net = MLP(scene.lower, scene.upper, scene.outputs, width=16, depth=3).double()
-    coords = torch.rand(100, 2, dtype=torch.float64) * torch.tensor([18.0, 4.0]) + torch.tensor([-8.0, 0.0])
-    plain = derivatives.residuals_1d(net, scene, constants, coords, "per_flux")
-    h = net(coords)[:, 0].detach()
-    expected = plain["momentum"] / (h.clamp_min(0) + depth_scale) if depth_scale else plain["momentum"]
-    for strategy in derivatives.STRATEGIES:
-        scaled = derivatives.residuals_1d(net, scene, constants, coords, strategy, depth_scale=depth_scale)
-        torch.testing.assert_close(scaled["mass"], plain["mass"], atol=1e-12, rtol=1e-10)
-        torch.testing.assert_close(scaled["momentum"], expected, atol=1e-12, rtol=1e-10)
-
-
-def test_depth_scaling_is_a_weight_not_a_target():
-    # the gradient of the scaled loss w.r.t. the network sees 1 / (h + c) as a constant
-    r = torch.tensor([2.0, -1.0], requires_grad=True)
-    h = torch.tensor([0.5, -0.2], requires_grad=True)
-    out = derivatives.depth_scaled({"momentum": r * h, "mass": r}, h, 0.5)
-    (out["momentum"].sum() + out["mass"].sum()).backward()
-    torch.testing.assert_close(h.grad, torch.tensor([2.0 / 1.0, -1.0 / 0.5]))

@@ -79,22 +79,16 @@ def test_basal_direction_converges_to_the_unit_vector(width):
     assert float((torch.stack([dx, dy]) - exact).abs().max()) < width
 
 
-@pytest.mark.parametrize("depth_scale", [0.0, 0.01])
-def test_2d_derivative_strategies_agree_to_round_off(depth_scale):
+def test_2d_derivative_strategies_agree_to_round_off():
     torch.manual_seed(0)
     net = MLP([-0.4, -0.4, 0], [0.8, 0.4, 0.95], ["h", "u", "v"], 16, 3, "softplus").double()
     coords = torch.rand(200, 3, dtype=torch.float64) * torch.tensor([1.2, 0.8, 0.95]) + torch.tensor([-0.4, -0.4, 0])
     c = sh2d.Constants2D(2.5, 0.0, 9.5, 0.53, 0.41)
-    results = {s: derivatives.residuals_2d(net, c, coords, s, depth_scale) for s in derivatives.STRATEGIES}
+    results = {s: derivatives.residuals_2d(net, c, coords, s) for s in derivatives.STRATEGIES}
     for res in results.values():
         for name, value in res.items():
             torch.testing.assert_close(value, results["per_flux"][name], atol=1e-12, rtol=1e-10)
-    if depth_scale:  # the momentum residuals divided by (h + c), mass untouched
-        plain = derivatives.residuals_2d(net, c, coords, "jacobian")
-        h = net(coords)[:, 0].detach()
-        torch.testing.assert_close(results["forward"]["mass"], plain["mass"])
-        for name in ("x_momentum", "y_momentum"):
-            torch.testing.assert_close(results["forward"][name], plain[name] / (h + depth_scale))
+
 
 
 @pytest.mark.parametrize("case", ["c4", "pseudo2d_15", "sh1d_coupled"])

@@ -9,6 +9,3 @@ w_volume: 0.0
 # time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
 causal_eps: 0.0
 causal_chunks: 16
-# momentum residuals divided by (h + momentum_depth_scale) (in units of h): the velocity equation weighted evenly over
-# the wetted region instead of vanishing with h at the fronts; 0: off (the paper's conservative residuals)
-momentum_depth_scale: 0.0

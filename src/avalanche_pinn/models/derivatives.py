@@ -12,20 +12,6 @@ import torch
 from ..physics import sh1d, sh2d
 
 STRATEGIES = ("per_flux", "jacobian", "forward")
-MOMENTUM = ("momentum", "x_momentum", "y_momentum")
-
-
-def depth_scaled(result: dict[str, torch.Tensor], h: torch.Tensor, depth_scale: float) -> dict[str, torch.Tensor]:
-    """Momentum residuals divided by (max(h, 0) + depth_scale), the depth detached (a weight, not a target).
-
-    The conservative momentum residual is h times the velocity equation (plus u R_mass), so near a front, where
-    h -> 0, it hardly constrains u at all; dividing by the depth weights the velocity equation evenly over the
-    wetted region, and depth_scale bounds the weight where it is dry. 0 leaves the residuals as they are.
-    """
-    if depth_scale <= 0:
-        return result
-    inverse = 1.0 / (h.detach().clamp_min(0.0) + depth_scale)
-    return {k: (r * inverse if k in MOMENTUM else r) for k, r in result.items()}
 
 
 def _grad(output: torch.Tensor, coords: torch.Tensor, create_graph: bool = True) -> torch.Tensor:
@@ -45,18 +31,17 @@ def prescribed_1d(scene, coords: torch.Tensor, name: str, with_derivatives: bool
 
 
 def residuals_1d(net, scene, constants: sh1d.Constants1D, coords: torch.Tensor, strategy: str,
-                 prescribed: tuple | None = None, depth_scale: float = 0.0) -> dict[str, torch.Tensor]:
+                 prescribed: tuple | None = None) -> dict[str, torch.Tensor]:
     """The residuals the scene uses ('mass', 'momentum') at coords (N, 2) = (x, t).
 
     `prescribed`: the decoupled scenes' exact field and its derivatives at coords, when the caller caches them
-    (they change only when the points do). `depth_scale` > 0: see depth_scaled."""
+    (they change only when the points do)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown derivative strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     wanted = scene.residuals
     prescribed_name = scene.prescribed_field
     if strategy == "per_flux":  # the paper's path: the exact field is differentiated through the graph too
-        result, h = _residuals_per_flux(net, scene, constants, coords, wanted, prescribed_name)
-        return depth_scaled(result, h, depth_scale)
+        return _residuals_per_flux(net, scene, constants, coords, wanted, prescribed_name)
 
     fields: dict[str, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}
     if strategy == "forward":
@@ -79,7 +64,7 @@ def residuals_1d(net, scene, constants: sh1d.Constants1D, coords: torch.Tensor, 
         result["mass"] = sh1d.mass_residual(h_t, q_x)
     if "momentum" in wanted:
         result["momentum"] = sh1d.momentum_residual(q_t, flux_x, h, u, constants)
-    return depth_scaled(result, h, depth_scale)
+    return result
 
 
 def _residuals_per_flux(net, scene, constants, coords, wanted, prescribed) -> dict[str, torch.Tensor]:
@@ -99,7 +84,7 @@ def _residuals_per_flux(net, scene, constants, coords, wanted, prescribed) -> di
     if "momentum" in wanted:
         flux_x = _grad(sh1d.momentum_flux(h, u, constants), coords)[:, 0]
         result["momentum"] = sh1d.momentum_residual(dq[:, 1], flux_x, h, u, constants)
-    return result, h
+    return result
 
 
 def fields_2d(net, coords: torch.Tensor, strategy: str) -> sh2d.Fields2D:
@@ -116,14 +101,12 @@ def fields_2d(net, coords: torch.Tensor, strategy: str) -> sh2d.Fields2D:
     return sh2d.Fields2D(out[:, 0], out[:, 1], out[:, 2], h_x, h_y, h_t, u_x, u_y, u_t, v_x, v_y, v_t)
 
 
-def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strategy: str,
-                 depth_scale: float = 0.0) -> dict[str, torch.Tensor]:
-    """R_mass, R_x, R_y at coords (N, 3) = (x, y, t); outputs of net are (h, u, v). depth_scale: see depth_scaled."""
+def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strategy: str) -> dict[str, torch.Tensor]:
+    """R_mass, R_x, R_y at coords (N, 3) = (x, y, t); outputs of net are (h, u, v)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown derivative strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     if strategy != "per_flux":
-        f = fields_2d(net, coords, strategy)
-        return depth_scaled(sh2d.residuals(f, constants), f.h, depth_scale)
+        return sh2d.residuals(fields_2d(net, coords, strategy), constants)
     # The paper's way: every composite flux differentiated through the graph on its own.
     coords = coords.detach().requires_grad_(True)
     out = net(coords)
@@ -136,4 +119,4 @@ def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strateg
         "x_t": g["hu"][:, 2], "x_div": g["huu_p"][:, 0] + g["huv"][:, 1],
         "y_t": g["hv"][:, 2], "y_div": g["huv"][:, 0] + g["hvv_p"][:, 1],
     }
-    return depth_scaled(sh2d.residuals(f, constants, divergences), h, depth_scale)
+    return sh2d.residuals(f, constants, divergences)

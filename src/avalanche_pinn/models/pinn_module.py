@@ -60,8 +60,6 @@ class PINNModule(L.LightningModule):
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
         self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
         self._causal_weights: torch.Tensor | None = None  # the last step's chunk weights (logged)
-        # momentum residuals divided by (h + momentum_depth_scale) (models/derivatives.depth_scaled); 0 = off
-        self.depth_scale = float(loss_cfg.get("momentum_depth_scale", 0.0))
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
         self.adam_steps = int(adam_steps)
@@ -88,9 +86,8 @@ class PINNModule(L.LightningModule):
                 if self._prescribed is None or self._prescribed[0] is not coords:
                     self._prescribed = (coords, derivatives.prescribed_1d(self.scene, coords, self.scene.prescribed_field))
                 prescribed = self._prescribed[1]
-            return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy, prescribed,
-                                            self.depth_scale)
-        return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy, self.depth_scale)
+            return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy, prescribed)
+        return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy)
 
     def _pde_pointwise(self, coords: torch.Tensor) -> torch.Tensor:
         """Sum over the scene's equations of the squared residual, at each point."""
