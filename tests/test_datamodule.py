@@ -90,3 +90,11 @@ def test_log_times_are_uniform_in_log_time():
     s = torch.log1p(t / 0.04) / math.log1p(scene.t_max / 0.04)  # the map to U(0, 1)
     assert float(s.mean()) == pytest.approx(0.5, abs=0.01)
     assert float((s < 0.25).float().mean()) == pytest.approx(0.25, abs=0.01)
+
+
+def test_log_mixed_times_are_half_uniform_half_log():
+    scene, dm = make(time_distribution="log_mixed", log_time_scale=0.04)
+    t = dm._times(40000)
+    # P(t > t_max / 2): 1/2 for the uniform half, 1 - log(1 + 50) / log(1 + 100) for the log half
+    p_log = 1 - math.log1p(0.5 * scene.t_max / 0.04) / math.log1p(scene.t_max / 0.04)
+    assert float((t > scene.t_max / 2).float().mean()) == pytest.approx((0.5 + p_log) / 2, abs=0.01)

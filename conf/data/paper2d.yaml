@@ -4,7 +4,7 @@ n_collocation: 50000
 n_ic: 5000
 n_bc: 4000
 resample_every: 500
-time_distribution: beta   # uniform | beta | mixed (half uniform, half Beta) | log (uniform in log(1 + t / log_time_scale))
+time_distribution: beta   # uniform | beta | mixed (half uniform, half Beta) | log (uniform in log(1 + t / log_time_scale)) | log_mixed (half uniform, half log)
 log_time_scale: 0.01     # s (time_distribution=log)
 beta_a: 1.0
 beta_b: 3.0

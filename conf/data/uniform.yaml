@@ -4,7 +4,7 @@ n_ic: 3000
 n_bc: 3000
 # resample collocation points every this many steps (0: never, the paper's 1D setting samples once)
 resample_every: 0
-# collocation time distribution: uniform | beta (Beta(a, b) scaled to [0, t_max]) | mixed | log
+# collocation time distribution: uniform | beta (Beta(a, b) scaled to [0, t_max]) | mixed | log | log_mixed
 time_distribution: uniform
 log_time_scale: 0.01     # time_distribution=log: uniform in log(1 + t / log_time_scale)
 beta_a: 1.0

@@ -13,8 +13,10 @@ data:
   n_bc: 500
   resample_every: 0
 trainer:
-  epochs: 2000
-  lbfgs_steps: 2500
+  # a short Adam stage: L-BFGS does the rest faster (first 10x below the paper at step 2,600 against 3,100 with
+  # 2,000 Adam steps)
+  epochs: 1000
+  lbfgs_steps: 3000
   val_every: 100
   ckpt_every: 1000
   log_every: 50

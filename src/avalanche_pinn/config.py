@@ -91,8 +91,8 @@ class DataConfig:
             _number("data", k, getattr(self, k), int)
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.n_collocation >= 1, f"data.n_collocation={self.n_collocation} must be >= 1")
-        _require(self.time_distribution in ("uniform", "beta", "mixed", "log"),
-                 f"data.time_distribution={self.time_distribution!r}: expected uniform|beta|mixed|log")
+        _require(self.time_distribution in ("uniform", "beta", "mixed", "log", "log_mixed"),
+                 f"data.time_distribution={self.time_distribution!r}: expected uniform|beta|mixed|log|log_mixed")
         _number("data", "log_time_scale", self.log_time_scale)
         _require(self.log_time_scale > 0, f"data.log_time_scale={self.log_time_scale} must be > 0")
         for k in ("beta_a", "beta_b"):

@@ -37,8 +37,8 @@ class _Steps(torch.utils.data.Dataset):
 
 
 class PointsDataModule(L.LightningDataModule):
-    """Samples a scene's points: space uniform over the domain, t uniform, Beta(a, b), half of each, or uniform in
-    log(1 + t / log_time_scale) over [0, t_max]."""
+    """Samples a scene's points: space uniform over the domain; t over [0, t_max] uniform, Beta(a, b), uniform in
+    log(1 + t / log_time_scale) ('log'), or half uniform and half Beta ('mixed') or log ('log_mixed')."""
 
     def __init__(self, scene, n_collocation: int, n_ic: int, n_bc: int, seed: int, resample_every: int = 0,
                  time_distribution: str = "uniform", beta_a: float = 1.0, beta_b: float = 3.0,
@@ -79,16 +79,21 @@ class PointsDataModule(L.LightningDataModule):
     def _times(self, n: int) -> torch.Tensor:
         if self.time_distribution == "uniform":
             return self._uniform(n, 0.0, self.scene.t_max)
-        if self.time_distribution == "mixed":  # half uniform, half Beta: the early transient and the late deposit
+        if self.time_distribution in ("mixed", "log_mixed"):
+            # half uniform, half early-heavy (Beta or log): the early transient and the late deposit both get points
             n_uniform = n // 2
-            mixed = torch.cat([self._uniform(n_uniform, 0.0, self.scene.t_max), self._beta_times(n - n_uniform)])
+            early = self._beta_times if self.time_distribution == "mixed" else self._log_times
+            mixed = torch.cat([self._uniform(n_uniform, 0.0, self.scene.t_max), early(n - n_uniform)])
             return mixed[torch.randperm(n, generator=self.generator, device=self.device)]
         if self.time_distribution == "log":
-            # uniform in log(1 + t / t_c): as many points in [0, t_c] as in each later factor-of-e span (the model's
-            # time_warp with the same t_c sees them uniformly)
-            t_c = self.log_time_scale
-            return t_c * torch.expm1(self._uniform(n, 0.0, 1.0) * torch.log1p(torch.tensor(self.scene.t_max / t_c)))
+            return self._log_times(n)
         return self._beta_times(n)
+
+    def _log_times(self, n: int) -> torch.Tensor:
+        # uniform in log(1 + t / t_c): as many points in [0, t_c] as in each later factor-of-e span (the model's
+        # time_warp with the same t_c sees them uniformly)
+        t_c = self.log_time_scale
+        return t_c * torch.expm1(self._uniform(n, 0.0, 1.0) * torch.log1p(torch.tensor(self.scene.t_max / t_c)))
 
     def _beta_times(self, n: int) -> torch.Tensor:
         # Beta(a, b) by the ratio of Gammas, drawn from this module's generator (torch's Beta takes none).
