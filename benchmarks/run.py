@@ -138,20 +138,23 @@ def bench_sh1d(args) -> None:
 
 
 def bench_c4(args) -> None:
-    over = ["experiment=c4_cpu"] + (["data.n_collocation=50000", "trainer.epochs=20000", "trainer.lbfgs_steps=1000"]
-                                    if args.gpu else []) + list(args.c4_overrides)
-    r = train_job("c4_cpu" if not args.gpu else "c4_gpu", over, args.gpu)
+    over = [f"experiment={args.c4_experiment}"] + (["data.n_collocation=50000", "trainer.epochs=20000",
+                                                   "trainer.lbfgs_steps=1000"] if args.gpu else []) + list(args.c4_overrides)
+    # c4_cpu keeps its historical file names; another preset (data_free) gets its own
+    tag = "" if args.c4_experiment == "c4_cpu" else f"_{args.c4_experiment}"
+    r = train_job(f"c4{tag}_cpu" if not args.gpu else f"c4{tag}_gpu", over, args.gpu)
     m, h = r["metrics"], r["history"]
     row = {"configuration": r["name"], "overrides": " ".join(over), "status": m.get("status"), "epochs": m.get("epochs"),
            "train_time_s": m.get("train_time_s"), "rmse_h_global_m": m.get("rmse_h_global_m"),
            "iou_mean": m.get("iou_mean"), "volume_ratio_final": m.get("volume_ratio_final"),
+           "volume_ratio_min": m.get("volume_ratio_min"), "measured_on": time.strftime("%Y-%m-%d"),
            "time_to_paper_accuracy_s": time_to(h, PAPER_C4), "peak_rss_mb": round(r["peak_rss_mb"], 1),
            "load_avg_1min": r["load_avg_1min"], "machine": machine_label(args.gpu)}
-    pd.DataFrame([row]).to_csv(RESULTS / f"c4_time_to_accuracy{'_gpu' if args.gpu else ''}.csv", index=False)
+    pd.DataFrame([row]).to_csv(RESULTS / f"c4{tag}_time_to_accuracy{'_gpu' if args.gpu else ''}.csv", index=False)
     print(pd.DataFrame([row]).to_string(index=False))
     if not h.empty:
         h.assign(machine=machine_label(args.gpu)).to_csv(
-            RESULTS / f"c4_error_vs_time{'_gpu' if args.gpu else ''}.csv", index=False)
+            RESULTS / f"c4{tag}_error_vs_time{'_gpu' if args.gpu else ''}.csv", index=False)
         fig, ax = plt.subplots(figsize=(6, 4))
         ax.plot(h["train_time_s"], 1000 * h["rmse_h_global_m"], "b-", label="RMSE h (mm)")
         ax.axhline(6.7, color="b", ls="--", lw=1, label="paper RMSE 6.7 mm")
@@ -162,14 +165,15 @@ def bench_c4(args) -> None:
         ax.set_ylabel("RMSE (mm)")
         twin.set_ylabel("IoU (%)")
         fig.legend(fontsize=8, loc="upper right")
-        ax.set_title(f"C4 vs reference — {machine_label(args.gpu)}", fontsize=9)
+        ax.set_title(f"C4 ({args.c4_experiment}) vs reference — {machine_label(args.gpu)}", fontsize=9)
         fig.tight_layout()
-        fig.savefig(RESULTS / f"c4_time_to_accuracy{'_gpu' if args.gpu else ''}.png", dpi=110)
+        fig.savefig(RESULTS / f"c4{tag}_time_to_accuracy{'_gpu' if args.gpu else ''}.png", dpi=110)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="derivatives,sh1d,reference,c4")
+    parser.add_argument("--c4-experiment", default="c4_cpu", help="the preset of the C4 run (c4_cpu | data_free)")
     parser.add_argument("--c4-overrides", nargs="*", default=[],
                         help="extra train.py overrides for the C4 run, e.g. trainer.epochs=12000 (the error-vs-time curve)")
     parser.add_argument("--gpu", action="store_true")
