@@ -151,3 +151,16 @@ def test_exponential_schedule_ends_the_adam_stage_at_the_final_factor(tmp_path, 
     lr0 = float(cfg.optim.lr)
     assert history.lr.iloc[0] == pytest.approx(lr0 * 0.01 ** (1 / 20))  # logged after the first step
     assert history.lr.iloc[-1] == pytest.approx(lr0 * 0.01, rel=1e-6)
+
+
+def test_weight_average_is_adopted_at_the_end_of_adam(tmp_path, tiny_overrides):
+    base = ["case=sh1d_coupled", *tiny_overrides, "data.resample_every=20", "optim.ema_decay=0.9"]
+    full = train(compose(base), tmp_path / "full")
+    state = torch.load(tmp_path / "full" / "checkpoints" / "last.ckpt", weights_only=False)["state_dict"]
+    averaged = {k[len("ema.module."):]: v for k, v in state.items() if k.startswith("ema.module.")}
+    raw = {k[len("net."):]: v for k, v in state.items() if k.startswith("net.")}
+    assert averaged and set(averaged) == set(raw)
+    for name, value in raw.items():  # the network is the average at the end of the Adam stage
+        torch.testing.assert_close(value, averaged[name])
+    plain = train(compose(base[:-1]), tmp_path / "plain")
+    assert full["rmse_h_mean"] != plain["rmse_h_mean"]  # the average is what is scored

@@ -30,10 +30,11 @@ def wait_for_checkpoint(run_dir, proc, timeout=120):
     raise AssertionError("no checkpoint appeared")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
-def test_interrupted_run_resumes_to_the_same_metrics(tmp_path, sig):
+# the last case: with the weight average on (optim.ema_decay), which the checkpoint must carry
+@pytest.mark.parametrize("sig, extra", [(signal.SIGINT, ()), (signal.SIGKILL, ()), (signal.SIGKILL, ("optim.ema_decay=0.9",))])
+def test_interrupted_run_resumes_to_the_same_metrics(tmp_path, sig, extra):
     run_dir = tmp_path / "run"
-    proc = start(run_dir)
+    proc = start(run_dir, extra)
     wait_for_checkpoint(run_dir, proc)
     time.sleep(0.5)
     proc.send_signal(sig)
@@ -42,10 +43,10 @@ def test_interrupted_run_resumes_to_the_same_metrics(tmp_path, sig):
     status = json.loads((run_dir / "metrics.json").read_text())["status"]
     assert status != "ok"  # "failed" after Ctrl-C, still "running" after a kill: never a success
     assert (run_dir / "checkpoints" / "last.ckpt").is_file()
-    resumed = start(run_dir, ["ckpt_path=last"])
+    resumed = start(run_dir, [*extra, "ckpt_path=last"])
     assert resumed.wait(timeout=300) == 0, resumed.stderr.read()
     after = json.loads((run_dir / "metrics.json").read_text())
-    reference = train(compose(BASE), tmp_path / "uninterrupted")
+    reference = train(compose([*BASE, *extra]), tmp_path / "uninterrupted")
     assert after["status"] == "ok" and after["epochs"] == reference["epochs"] == 400
     for key in ("rmse_h_mean", "rmse_u_mean", "rmse_u_wet_mean"):
         assert after[key] == pytest.approx(reference[key], rel=1e-5), key

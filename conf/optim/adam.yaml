@@ -13,3 +13,5 @@ lbfgs_history: 50
 lbfgs_resample_every: 0
 # gradient-norm clipping during Adam (0: off)
 grad_clip: 0.0
+# exponential moving average of the weights over the Adam stage, scored in validation and adopted at its end (0: off)
+ema_decay: 0.0

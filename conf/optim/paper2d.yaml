@@ -12,3 +12,5 @@ lbfgs_history: 50
 # not overfit one point set; 0: the points Adam ended with, fixed (the paper)
 lbfgs_resample_every: 0
 grad_clip: 0.0
+# exponential moving average of the weights over the Adam stage, scored in validation and adopted at its end (0: off)
+ema_decay: 0.0

@@ -129,6 +129,7 @@ class OptimConfig:
     lbfgs_history: int = 50
     lbfgs_resample_every: int = 0
     grad_clip: float = 0.0
+    ema_decay: float = 0.0
 
     def __post_init__(self):
         _number("optim", "lr", self.lr)
@@ -142,6 +143,8 @@ class OptimConfig:
         _require(self.lbfgs_lr > 0, f"optim.lbfgs_lr={self.lbfgs_lr} must be > 0")
         _number("optim", "lbfgs_history", self.lbfgs_history, int)
         _require(self.lbfgs_history >= 1, f"optim.lbfgs_history={self.lbfgs_history} must be >= 1")
+        _number("optim", "ema_decay", self.ema_decay)
+        _require(0 <= self.ema_decay < 1, f"optim.ema_decay={self.ema_decay} must be in [0, 1)")
         _number("optim", "lbfgs_resample_every", self.lbfgs_resample_every, int)
         _require(self.lbfgs_resample_every >= 0, f"optim.lbfgs_resample_every={self.lbfgs_resample_every} must be >= 0")
         _require(self.grad_clip >= 0, f"optim.grad_clip={self.grad_clip} must be >= 0")

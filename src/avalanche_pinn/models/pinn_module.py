@@ -62,6 +62,13 @@ class PINNModule(L.LightningModule):
         self._causal_weights: torch.Tensor | None = None  # the last step's chunk weights (logged)
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
+        # An exponential moving average of the weights over the Adam stage (0: off). With resampled points the raw
+        # weights wander from one point set to the next; validation scores the average, and at the end of the stage
+        # the average becomes the network (what L-BFGS starts from, or the final model). A submodule, so it is in
+        # every checkpoint and a resumed run continues it.
+        decay = float(self.optim_cfg.get("ema_decay", 0.0))
+        self.ema = (torch.optim.swa_utils.AveragedModel(
+            self.net, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(decay)) if decay > 0 else None)
         self.adam_steps = int(adam_steps)
         self.evaluator = evaluator  # callable(net) -> dict of validation scalars (exact/reference error)
         self.history: list[dict] = []  # loss terms every log_every steps (also written to loss_history.csv)
@@ -175,6 +182,10 @@ class PINNModule(L.LightningModule):
                 self.clip_gradients(adam, gradient_clip_val=float(self.optim_cfg["grad_clip"]), gradient_clip_algorithm="norm")
             self._check_finite_grads()
             adam.step()
+            if self.ema is not None:
+                self.ema.update_parameters(self.net)
+                if step == self.adam_steps - 1:
+                    self._adopt_average()
             scheduler = self.lr_schedulers()
             if scheduler is not None:
                 if isinstance(scheduler, torch.optim.lr_scheduler.ReduceLROnPlateau):
@@ -209,6 +220,23 @@ class PINNModule(L.LightningModule):
             self._record(step, stage, loss, terms, adam)
         return None
 
+    def _adopt_average(self) -> None:
+        """The network takes the averaged weights (end of the Adam stage)."""
+        with torch.no_grad():
+            for mine, averaged in zip(self.net.parameters(), self.ema.module.parameters()):
+                mine.copy_(averaged)
+
+    def on_train_end(self) -> None:
+        # stopped inside the Adam stage (max_time): the average is the result; an interrupted run keeps its raw
+        # weights, so that resuming continues exactly
+        if self.ema is not None and self.global_step < self.adam_steps and not self.trainer.interrupted:
+            self._adopt_average()
+
+    @property
+    def scored_net(self):
+        """The network validation scores: the running average during the Adam stage when there is one."""
+        return self.ema.module if (self.ema is not None and self.global_step < self.adam_steps) else self.net
+
     def _record(self, step, stage, loss, terms, adam) -> None:
         row = {"step": step, "stage": stage, "loss": float(loss.detach())}
         row.update({f"loss_{k}": float(v.detach()) for k, v in terms.items()})
@@ -236,7 +264,7 @@ class PINNModule(L.LightningModule):
         if self.evaluator is None:
             return
         with torch.no_grad():
-            scalars = self.evaluator(self.net)
+            scalars = self.evaluator(self.scored_net)
         self.val_history.append({"step": self.global_step, "train_time_s": round(self._train_clock, 4), **scalars})
         if self.logger is not None:
             self.logger.log_metrics({f"val/{k}": float(v) for k, v in scalars.items()}, step=self.global_step)
