@@ -114,7 +114,7 @@ def test_every_ablation_composes_on_the_data_free_preset_and_changes_one_thing(a
     cfg = compose(["experiment=data_free", f"+ablation={ablation}"])
     validate(cfg)
     assert cfg.ablation_name == ablation
-    flat = lambda c: {f"{g}.{k}": v for g in ("model", "data", "loss") for k, v in c[g].items()}
+    flat = lambda c: {f"{g}.{k}": v for g in ("model", "data", "loss", "optim") for k, v in c[g].items()}
     changed = {k for k, v in flat(cfg).items() if flat(base)[k] != v}
     assert len(changed) == (0 if ablation == "full" else 1), changed
 
