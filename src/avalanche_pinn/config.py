@@ -114,8 +114,8 @@ class LossConfig:
         for f in dataclasses.fields(self):
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
-        _require(int(self.causal_chunks) == self.causal_chunks and self.causal_chunks >= 1,
-                 f"loss.causal_chunks={self.causal_chunks} must be an integer >= 1")
+        _number("loss", "causal_chunks", self.causal_chunks, int)
+        _require(self.causal_chunks >= 1, f"loss.causal_chunks={self.causal_chunks} must be an integer >= 1")
 
 
 @dataclass

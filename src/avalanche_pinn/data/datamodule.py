@@ -7,6 +7,7 @@ same sequence as an uninterrupted one.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import lightning as L
@@ -93,7 +94,7 @@ class PointsDataModule(L.LightningDataModule):
         # uniform in log(1 + t / t_c): as many points in [0, t_c] as in each later factor-of-e span (the model's
         # time_warp with the same t_c sees them uniformly)
         t_c = self.log_time_scale
-        return t_c * torch.expm1(self._uniform(n, 0.0, 1.0) * torch.log1p(torch.tensor(self.scene.t_max / t_c)))
+        return t_c * torch.expm1(self._uniform(n, 0.0, 1.0) * math.log1p(self.scene.t_max / t_c))
 
     def _beta_times(self, n: int) -> torch.Tensor:
         # Beta(a, b) by the ratio of Gammas, drawn from this module's generator (torch's Beta takes none).

@@ -35,6 +35,9 @@ class MLP(nn.Module):
         # network's input range as the slow rest of the window, against the spectral bias toward slow variation
         self.time_warp = float(time_warp)
         self._t_lo, self._t_hi = float(lower[-1]), float(upper[-1])
+        # T(t) = t_lo + warp_norm log(1 + (t - t_lo) / t_c), so that T(t_hi) = t_hi
+        span = self._t_hi - self._t_lo
+        self._warp_norm = span / math.log1p(span / self.time_warp) if self.time_warp > 0 else 1.0
         if h_transform not in ("none", "softplus"):
             raise ValueError(f"unknown h_transform {h_transform!r}: expected 'none' or 'softplus'")
         lower_t = torch.as_tensor(lower, dtype=torch.float32)
@@ -62,17 +65,15 @@ class MLP(nn.Module):
         """The time the layers see, T(t) (t itself without a warp); T(t_lo) = t_lo, T(t_hi) = t_hi."""
         if self.time_warp <= 0:
             return t
-        t_c, span = self.time_warp, self._t_hi - self._t_lo
-        return self._t_lo + span / math.log1p(span / t_c) * torch.log1p((t - self._t_lo).clamp_min(0.0) / t_c)
+        return self._t_lo + self._warp_norm * torch.log1p((t - self._t_lo).clamp_min(0.0) / self.time_warp)
 
     def _warp(self, coords: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Coordinates with the time warped (see __init__) and dT/dt at each point (None without a warp)."""
         if self.time_warp <= 0:
             return coords, None
-        t_c, span = self.time_warp, self._t_hi - self._t_lo
-        elapsed = (coords[:, -1:] - self._t_lo).clamp_min(0.0)
+        elapsed = (coords[:, -1] - self._t_lo).clamp_min(0.0)
         warped = self.warped_time(coords[:, -1:])
-        return torch.cat([coords[:, :-1], warped], dim=1), span / math.log1p(span / t_c) / (t_c + elapsed[:, 0])
+        return torch.cat([coords[:, :-1], warped], dim=1), self._warp_norm / (self.time_warp + elapsed)
 
     def forward(self, coords: torch.Tensor) -> torch.Tensor:
         coords, _ = self._warp(coords)

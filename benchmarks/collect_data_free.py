@@ -1,0 +1,33 @@
+"""Assemble benchmarks/results/data_free_summary.csv and ablation_data_free_c4.csv from the data-free runs.
+
+The runs are the README commands ("2D without deposit data"): the single C4 run in outputs/df_p_r250
+(`python train.py experiment=data_free hydra.run.dir=outputs/df_p_r250`), the sweeps multirun/data_free_piles,
+multirun/data_free_strips, multirun/ablation_data_free_a|b, and the log_mixed strips in outputs/df_s{15,20,30}_logmix.
+Usage (from the repository root): python -m benchmarks.collect_data_free
+"""
+import json
+import pandas as pd
+from pathlib import Path
+R = Path("benchmarks/results")
+c4 = json.loads(Path("outputs/df_p_r250/metrics.json").read_text())
+c4_row = {"job": "single", "status": c4["status"], "experiment": "data_free", "case": "c4", **c4, "job_dir": "outputs/df_p_r250"}
+parts = [pd.DataFrame([c4_row])]
+for sweep in ("multirun/data_free_piles", "multirun/data_free_strips"):
+    d = pd.read_csv(f"{sweep}/summary.csv"); d["job_dir"] = sweep + "/" + d["job"].astype(str); parts.append(d)
+pd.concat(parts, ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
+full = dict(c4_row, ablation="full", job_dir="outputs/df_p_r250")
+parts = [pd.DataFrame([full])]
+for sweep in ("multirun/ablation_data_free_a", "multirun/ablation_data_free_b"):
+    if Path(f"{sweep}/summary.csv").is_file():
+        d = pd.read_csv(f"{sweep}/summary.csv"); d["job_dir"] = sweep + "/" + d["job"].astype(str); parts.append(d)
+pd.concat(parts, ignore_index=True).to_csv(R / "ablation_data_free_c4.csv", index=False)
+
+# the strips with half-uniform times (single runs, python train.py experiment=data_free case=... data.time_distribution=log_mixed)
+summary = pd.read_csv(R / "data_free_summary.csv")
+rows = []
+for case, run in (("pseudo2d_15", "df_s15_logmix"), ("pseudo2d_20", "df_s20_logmix"), ("pseudo2d_30", "df_s30_logmix")):
+    m = json.loads(Path(f"outputs/{run}/metrics.json").read_text())
+    rows.append({"job": "single", "experiment": "data_free", **m, "case": case,
+                 "overrides": "data.time_distribution=log_mixed", "job_dir": f"outputs/{run}"})
+pd.concat([summary, pd.DataFrame(rows)], ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
+print("strips added")
