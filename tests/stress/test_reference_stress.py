@@ -258,6 +258,17 @@ def test_2d_deposit_stops_for_any_scene_below_the_friction_angle(zeta, gap, phi,
     check_rest_2d(r)
 
 
+def test_2d_pile_that_never_moves_is_reported_at_rest():
+    """Found by the property test above: a thin pile on a flat bed whose rim the centred-slope yield test calls unheld
+    while the scheme's friction holds it. It never moves; the solver must say so (stationary_at_end) after one step
+    instead of stepping to t_max."""
+    r = solve_2d(pile(zeta_deg=0.0, delta_deg=12.0, phi_deg=10.0, H0_m=0.0078125, R0_m=0.05078125, t_max=2.0), ref())
+    check_2d(r)
+    check_rest_2d(r)
+    assert np.array_equal(r.h[-1], r.h[0])
+    assert r.stats["steps"] == 1
+
+
 @settings(max_examples=20, deadline=None)
 @given(zeta=ANGLE, delta=st.floats(0.0, 40.0), H0=st.floats(1e-4, 10.0), R0=st.floats(0.3, 2.0),
        friction=st.sampled_from(["downslope", "local"]), shape=st.sampled_from(["parabola", "box"]),

@@ -585,6 +585,12 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
             dry |= held2
         hun = np.where(dry, 0.0, hun)
         hvn = np.where(dry, 0.0, hvn)
+        # a step from rest that changed nothing: then no later step changes anything either (at rest the mass
+        # fluxes between resting cells are zero and the Coulomb hold compares two impulses that both scale with dt).
+        # It happens when the yield test of active_bbox (centred slopes) calls a rim cell unheld that the scheme's
+        # own friction test holds; without this the run would step to t_max and report the deposit as moving.
+        unchanged = not hu0b.any() and not hv0b.any() and np.array_equal(hn, h0b[G:-G, G:-G]) \
+            and not hun.any() and not hvn.any()
         H[inner] = hn
         HU[inner] = hun
         HV[inner] = hvn
@@ -593,6 +599,8 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         t = t + dt if dt != t_next - t else t_next
         steps += 1
         cells_updated += (i1 - i0) * (j1 - j0)
+        if unchanged:
+            stationary = True
         if not (np.isfinite(hn).all() and np.isfinite(hun).all() and np.isfinite(hvn).all()):
             blowup_non_finite(i0, j0, hn, hun, hvn)
         if log is not None and s.progress:
