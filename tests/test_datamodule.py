@@ -51,6 +51,18 @@ def test_state_dict_round_trip_continues_the_sequence():
     torch.testing.assert_close(b.points.collocation, expected)
 
 
+def test_holdout_points_depend_on_their_seed_only_and_leave_the_training_sequence_alone():
+    _, a = make(seed=5)
+    _, b = make(seed=6)
+    held_a, held_b = a.sample_holdout(123), b.sample_holdout(123)
+    torch.testing.assert_close(held_a.collocation, held_b.collocation)  # whatever the training seed
+    assert not torch.equal(held_a.collocation, a.sample_holdout(124).collocation)
+    _, untouched = make(seed=5)
+    a.maybe_resample(10)
+    untouched.maybe_resample(10)
+    torch.testing.assert_close(a.points.collocation, untouched.points.collocation)
+
+
 def test_beta_times_concentrate_early():
     scene, dm = make(time_distribution="beta", beta_a=1.0, beta_b=3.0)
     t = dm.points.collocation[:, 1] / scene.t_max

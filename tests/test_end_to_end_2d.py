@@ -119,3 +119,24 @@ def test_hard_ic_run_has_no_ic_term_and_keeps_the_pile_at_t0(tmp_path):
     fields = np.load(tmp_path / "fields.npz")
     assert fields["t"][0] == 0.0
     assert abs(fields["h"][0].max() - 0.215) < 1e-6
+
+
+def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path):
+    """metrics.json carries the final network's training objective on the fixed held-out points; rebuilding the run
+    from its config and last.ckpt (pipeline.score_run) gives the same number, term by term."""
+    from omegaconf import OmegaConf
+
+    from avalanche_pinn.pipeline import score_run
+
+    overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))]]
+    cfg = compose(overrides)
+    metrics = train(cfg, tmp_path)
+    terms = {k: v for k, v in metrics.items() if k.startswith("holdout_loss_")}
+    assert set(terms) == {"holdout_loss_pde", "holdout_loss_bc", "holdout_loss_volume"}  # no data, no IC term
+    weights = {"pde": cfg.loss.w_pde, "bc": cfg.loss.w_bc, "volume": cfg.loss.w_volume}
+    assert metrics["holdout_loss"] == pytest.approx(sum(weights[k[13:]] * v for k, v in terms.items()), rel=1e-12)
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")
+    again = score_run(tmp_path)
+    for key, value in again.items():
+        assert value == pytest.approx(metrics[key], rel=1e-5), key

@@ -83,6 +83,72 @@ def load_init_weights(module: PINNModule, path: str) -> None:
     module.load_state_dict(state)
 
 
+def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_epoch: int = 1000) -> PointsDataModule:
+    """The run's point sampler, as configured (collocation region, time distribution, volume quadrature)."""
+    outputs = getattr(scene, "outputs", ("h", "u", "v"))
+    datamodule = PointsDataModule(
+        scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
+        resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
+        log_time_scale=float(cfg.data.get("log_time_scale", 0.01)),
+        beta_a=float(cfg.data.beta_a), beta_b=float(cfg.data.beta_b),
+        steps_per_epoch=steps_per_epoch,
+        n_ic_needed=float(cfg.loss.w_ic) > 0 and not cfg.model.get("hard_ic", False),  # hard IC: no IC points
+        # the 1D BC constrains h only, so a scene without an h output has no BC term
+        n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs, observations=observations,
+    )
+    if scene.dimension == 2 and cfg.data.collocation_region != "domain":
+        margin = float(cfg.data.envelope_margin_m)
+        datamodule.envelope = (SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold, margin)
+                               if cfg.data.collocation_region == "envelope" else SpaceTimeEnvelope.kinematic(scene, margin))
+        datamodule.envelope_fraction = float(cfg.data.envelope_fraction)
+        log.info("collocation envelope covers %.1f %% of space-time", 100 * datamodule.envelope.fraction())
+    datamodule.ic_focus_fraction = float(cfg.data.ic_focus_fraction)
+    if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0:
+        datamodule.volume_times = int(cfg.data.volume_times)
+        datamodule.volume_grid = tuple(int(n) for n in cfg.data.volume_grid)
+    return datamodule
+
+
+HOLDOUT_SEED = 2_147_483_647  # no training seed: every run of a configuration is scored on the same points
+HOLDOUT_SETS = 4
+
+
+def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = HOLDOUT_SEED,
+                 n_sets: int = HOLDOUT_SETS) -> dict[str, float]:
+    """The training objective of the final network (every term it trains, with its weight; no reference) on
+    `n_sets` point sets drawn with a fixed seed: the same points for every seed of a configuration, so restarts can
+    be ranked by how well they satisfy the physics without looking at the answer (report.py selects by it)."""
+    causal_eps, module.causal_eps = module.causal_eps, 0.0  # the plain mean, whatever stage training stopped in
+    sums: dict[str, float] = {}
+    try:
+        for k in range(n_sets):
+            points = datamodule.sample_holdout(seed + k)
+            with torch.enable_grad():  # the reverse derivative strategies differentiate the network
+                terms = module.loss_terms(points)
+            for name, value in terms.items():
+                sums[name] = sums.get(name, 0.0) + float(value.detach()) / n_sets
+    finally:
+        module.causal_eps = causal_eps
+    total = sum(module.weights[name] * value for name, value in sums.items())
+    return {"holdout_loss": total, **{f"holdout_loss_{name}": value for name, value in sums.items()}}
+
+
+def score_run(run_dir: str | Path) -> dict[str, float]:
+    """holdout_loss of a finished run, rebuilt from its .hydra/config.yaml and checkpoints/last.ckpt (runs made
+    before metrics.json carried it)."""
+    run_dir = Path(run_dir)
+    cfg = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+    scene = build_scene(cfg.case)
+    reference = load_or_compute(scene, cfg.reference) if scene.dimension == 2 else None
+    observations, _ = _observations(scene, cfg, reference)
+    datamodule = build_datamodule(cfg, scene, reference, observations)
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, int(cfg.trainer.epochs))
+    module.load_state_dict(torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu",
+                                      weights_only=False)["state_dict"])
+    module.volume_cell_area = datamodule.volume_cell_area
+    return holdout_loss(module, datamodule)
+
+
 def _observations(scene, cfg, reference):
     """The data-loss table (N, 4) for 2D scenes that use it, else None."""
     if scene.dimension == 1 or float(cfg.loss.w_data) <= 0:
@@ -122,27 +188,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
 
     adam_steps = int(cfg.trainer.epochs)
     total_steps = adam_steps + int(cfg.trainer.lbfgs_steps)
-    outputs = getattr(scene, "outputs", ("h", "u", "v"))
-    datamodule = PointsDataModule(
-        scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
-        resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
-        log_time_scale=float(cfg.data.get("log_time_scale", 0.01)),
-        beta_a=float(cfg.data.beta_a), beta_b=float(cfg.data.beta_b),
-        steps_per_epoch=min(total_steps, 1000),
-        n_ic_needed=float(cfg.loss.w_ic) > 0 and not cfg.model.get("hard_ic", False),  # hard IC: no IC points
-        # the 1D BC constrains h only, so a scene without an h output has no BC term
-        n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs, observations=observations,
-    )
-    if scene.dimension == 2 and cfg.data.collocation_region != "domain":
-        margin = float(cfg.data.envelope_margin_m)
-        datamodule.envelope = (SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold, margin)
-                               if cfg.data.collocation_region == "envelope" else SpaceTimeEnvelope.kinematic(scene, margin))
-        datamodule.envelope_fraction = float(cfg.data.envelope_fraction)
-        log.info("collocation envelope covers %.1f %% of space-time", 100 * datamodule.envelope.fraction())
-    datamodule.ic_focus_fraction = float(cfg.data.ic_focus_fraction)
-    if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0:
-        datamodule.volume_times = int(cfg.data.volume_times)
-        datamodule.volume_grid = tuple(int(n) for n in cfg.data.volume_grid)
+    datamodule = build_datamodule(cfg, scene, reference, observations, steps_per_epoch=min(total_steps, 1000))
     evaluator = Evaluator1D(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt)) if scene.dimension == 1 else Evaluator2D(scene, reference)
     module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps, evaluator=evaluator)
     module.log_every = int(cfg.trainer.log_every)
@@ -194,13 +240,14 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     if status != "ok":
         return _failed(run_dir, scene.name, reason, epochs=steps_done, train_time_s=round(train_time, 3))
 
+    scores = holdout_loss(module, datamodule)
     if scene.dimension == 1:
         metrics = evaluate_1d(module, scene, cfg, run_dir, history, logger)
     else:
         metrics = evaluate_2d(module, scene, reference, observations, cfg, run_dir, history, logger)
     metrics = {"case": scene.name, "status": "ok", "wall_time_s": round(time.perf_counter() - started, 3),
                "train_time_s": round(train_time, 3), "epochs": steps_done,
-               "stopped_by_max_time": steps_done < total_steps, **metrics,
+               "stopped_by_max_time": steps_done < total_steps, **metrics, **scores,
                "n_parameters": module.net.n_parameters(), "derivatives": module.strategy,
                "device": str(module.device)}
     if scene.dimension == 1:

@@ -12,6 +12,10 @@ sweep folder:
   (crash, config error, still running) and a job the sweep planned but never launched (an aborted basic-launcher
   sweep) are rows with ``status: missing``. Nothing is dropped.
 - ``summary_by_setting.csv``: mean, std and count of each metric over seeds, per setting of the other swept keys.
+- ``selected.csv`` (when seeds are swept and the jobs report ``holdout_loss``): per setting, the seed whose final
+  network has the lowest training objective on the fixed held-out points (pipeline.holdout_loss: physics, boundary,
+  volume and data terms, no reference), its metrics, the number of restarts and their summed training time (the
+  cost of the selected result). Restarts ranked by the physics alone: nothing in the choice looks at the answer.
 - ``figures/*.png``: ``sensitivity*.png`` (error mean +- std and wall time against each swept value, one row per
   swept key: the layout of the paper's Appendix A), ``rmse_vs_N.png`` (when ``data.obs_per_profile`` is swept: the
   minimum-data study), ``seed_spread.png`` and ``profiles_across_seeds.png`` (when seeds are swept: repeatability).
@@ -37,6 +41,8 @@ log = logging.getLogger(__name__)
 
 SUMMARY = "summary.csv"
 BY_SETTING = "summary_by_setting.csv"
+SELECTED = "selected.csv"
+SELECT_BY = "holdout_loss"
 FIGURES = "figures"
 SEED_KEY = "seed"
 N_KEY = "data.obs_per_profile"
@@ -247,6 +253,28 @@ def by_setting(frame):
     table = grouped.agg(["mean", "std", "count"])
     table.columns = [f"{m}_{s}" for m, s in table.columns]
     return table.reset_index()
+
+
+def select_restarts(frame):
+    """Per setting, the ok seed with the lowest holdout_loss (see the module docstring); empty when seeds are not
+    swept or the jobs do not report it."""
+    import pandas as pd
+
+    ok = frame[frame["status"] == "ok"] if len(frame) else frame
+    if SEED_KEY not in swept_keys(frame) or SELECT_BY not in ok or ok[SELECT_BY].isna().all():
+        return pd.DataFrame()
+    ok = ok[ok[SELECT_BY].notna()]
+    keys = setting_keys(frame)
+    groups = ok.groupby([ok[k].astype(str) for k in keys], dropna=False, sort=False) if keys else [((), ok)]
+    rows = []
+    for _, sub in groups:
+        best = sub.loc[sub[SELECT_BY].idxmin()].to_dict()
+        best["n_restarts"] = len(sub)
+        best["seeds"] = " ".join(str(v) for v in sub[SEED_KEY])
+        if "train_time_s" in sub:
+            best["restarts_train_time_s"] = float(sub["train_time_s"].sum())
+        rows.append(best)
+    return pd.DataFrame(rows)
 
 
 # ------------------------------------------------------------------------------------------------------- figures
@@ -581,6 +609,9 @@ def aggregate(sweep_dir: str | Path, figures: bool = True):
     stats = by_setting(frame) if len(frame) else None
     if stats is not None and len(stats):
         io.write_csv(sweep_dir / BY_SETTING, stats)
+    selected = select_restarts(frame) if len(frame) else None
+    if selected is not None and len(selected):
+        io.write_csv(sweep_dir / SELECTED, selected)
     bad = frame[frame["status"] != "ok"] if len(frame) else frame
     n_ok = int((frame["status"] == "ok").sum()) if len(frame) else 0
     log.info("sweep %s: %d job(s), %d ok, %d failed/missing -> %s", sweep_dir, len(frame), n_ok, len(bad),

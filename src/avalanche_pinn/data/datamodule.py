@@ -205,6 +205,17 @@ class PointsDataModule(L.LightningDataModule):
             data_h = torch.as_tensor(self.observations[:, -1], dtype=torch.float32, device=self.device)
         return PointSets(collocation, ic, ic_h, bc, data, data_h, self.sample_volume_points())
 
+    def sample_holdout(self, seed: int) -> PointSets:
+        """A full point set drawn as in training but from its own generator seeded with `seed`; the training
+        generator (and so the training run's point sequence) is left untouched."""
+        generator = self.generator
+        self.generator = torch.Generator(device=self.device)
+        self.generator.manual_seed(seed)
+        try:
+            return self._sample_all()
+        finally:
+            self.generator = generator
+
     # -- Lightning hooks ------------------------------------------------------------------------------------
     def setup(self, stage: str | None = None) -> None:
         if self.points is None:

@@ -46,6 +46,7 @@ class PINNModule(L.LightningModule):
             self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge)
         # the volume the PDE conserves: that of the initial depth the network starts from
         self.initial_volume = scene.initial_volume(edge) if scene.dimension == 2 else None
+        self.volume_cell_area = 0.0  # the volume term's quadrature weight (from the datamodule at fit start)
         self.strategy = str(physics_cfg["derivatives"])
         # torch.compile of the PDE loss (forward strategy only: the reverse paths' double backward does not compile)
         self.compile = bool(physics_cfg.get("compile", False))
@@ -141,7 +142,7 @@ class PINNModule(L.LightningModule):
             # global volume at a few times against V0 (relative), midpoint quadrature over the domain
             n_times, n_cells, dim = points.volume.shape
             h = self.net(points.volume.reshape(-1, dim))[:, outputs.index("h")].reshape(n_times, n_cells)
-            volume = h.sum(dim=1) * self.trainer.datamodule.volume_cell_area
+            volume = h.sum(dim=1) * self.volume_cell_area
             terms["volume"] = ((volume - self.initial_volume) / self.initial_volume).square().mean()
         return terms
 
@@ -155,6 +156,7 @@ class PINNModule(L.LightningModule):
 
     def on_fit_start(self) -> None:
         self.trainer.datamodule.to_device(self.device)
+        self.volume_cell_area = self.trainer.datamodule.volume_cell_area  # the volume term's quadrature weight
 
     def on_train_batch_start(self, batch, batch_idx) -> None:
         if self._clock_start is None:
