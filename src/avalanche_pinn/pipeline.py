@@ -118,7 +118,9 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
     """The training objective of the final network (every term it trains, with its weight; no reference) on
     `n_sets` point sets drawn with a fixed seed: the same points for every seed of a configuration, so restarts can
     be ranked by how well they satisfy the physics without looking at the answer (report.py selects by it)."""
-    causal_eps, module.causal_eps = module.causal_eps, 0.0  # the plain mean, whatever stage training stopped in
+    # the plain mean of the PDE residual (no causal or time-balance weights), whatever stage training stopped in
+    causal_eps, time_balance = module.causal_eps, module.time_balance
+    module.causal_eps = module.time_balance = 0.0
     sums: dict[str, float] = {}
     try:
         for k in range(n_sets):
@@ -128,7 +130,7 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
             for name, value in terms.items():
                 sums[name] = sums.get(name, 0.0) + float(value.detach()) / n_sets
     finally:
-        module.causal_eps = causal_eps
+        module.causal_eps, module.time_balance = causal_eps, time_balance
     total = sum(module.weights[name] * value for name, value in sums.items())
     return {"holdout_loss": total, **{f"holdout_loss_{name}": value for name, value in sums.items()}}
 
@@ -145,7 +147,8 @@ def score_run(run_dir: str | Path) -> dict[str, float]:
     module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, int(cfg.trainer.epochs))
     module.load_state_dict(torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu",
                                       weights_only=False)["state_dict"])
-    module.volume_cell_area = datamodule.volume_cell_area
+    if scene.dimension == 2:
+        module.volume_cell_area = datamodule.volume_cell_area
     return holdout_loss(module, datamodule)
 
 
