@@ -52,6 +52,7 @@ def test_every_case_file_composes():
         ("optim.lr=-1", "optim.lr"),
         ("data.resample_every=-5", "data.resample_every"),
         ("physics.derivatives=magic", "physics.derivatives"),
+        ("physics.friction_law=viscous", "physics.friction_law"),
         ("trainer.max_time=soon", "trainer.max_time"),
         ("+model.colour=red", "unknown key(s) in model"),
     ],

@@ -1,4 +1,5 @@
 """2D residuals against finite differences on an analytic field, including the sgn and u/|U| terms."""
+import dataclasses
 import math
 
 import numpy as np
@@ -90,6 +91,69 @@ def test_2d_derivative_strategies_agree_to_round_off():
             torch.testing.assert_close(value, results["per_flux"][name], atol=1e-12, rtol=1e-10)
 
 
+
+
+def random_fields(n=500, seed=0, speed=1.0):
+    g = torch.Generator().manual_seed(seed)
+    r = lambda scale=1.0: scale * (2 * torch.rand(n, generator=g, dtype=torch.float64) - 1)
+    h = 0.01 + 0.2 * torch.rand(n, generator=g, dtype=torch.float64)
+    return sh2d.Fields2D(h, speed * r(), speed * r(), r(), r(), r(), r(), r(), r(), r(), r(), r())
+
+
+def test_projection_friction_equals_the_regularized_one_when_sliding():
+    """|U| >> w_U: the natural-map residual of Coulomb's law is the regularized residual to O(w_U / |U|)."""
+    f = random_fields(speed=1.0)
+    fast = torch.sqrt(f.u**2 + f.v**2) > 0.2
+    w = 1e-4
+    reg = sh2d.residuals(f, dataclasses.replace(C, velocity_smoothing=w))
+    proj = sh2d.residuals(f, dataclasses.replace(C, velocity_smoothing=w, friction_law="projection"))
+    torch.testing.assert_close(proj["mass"], reg["mass"], rtol=0, atol=0)
+    for name in ("x_momentum", "y_momentum"):
+        scale = float(reg[name][fast].abs().max())
+        assert float((proj[name] - reg[name])[fast].abs().max()) < 50 * w * scale / 0.2, name
+
+
+def test_projection_friction_holds_a_deposit_at_rest_exactly():
+    """U = 0: the residual vanishes while the driving force is within the friction limit r = h g_z tan(delta) (the
+    regularized law leaves the whole driving force as residual), and is the excess force beyond it."""
+    n = 200
+    g = torch.Generator().manual_seed(1)
+    h = 0.05 + 0.1 * torch.rand(n, generator=g, dtype=torch.float64)
+    h_x, h_y = (2 * torch.rand(n, generator=g, dtype=torch.float64) - 1 for _ in range(2))
+    zero = torch.zeros(n, dtype=torch.float64)
+    f = sh2d.Fields2D(h, zero, zero, h_x, h_y, zero, zero, zero, zero, zero, zero, zero)
+    c = dataclasses.replace(C, friction_law="projection")
+    res = sh2d.residuals(f, c)
+    # the force the friction must supply: gravity + internal friction - pressure gradient (nothing moves)
+    d_x, d_y = sh2d.driving_forces(f, c)
+    need_x, need_y = d_x - C.g_z * h * h_x, d_y - C.g_z * h * h_y
+    need = torch.sqrt(need_x**2 + need_y**2)
+    r = h * C.g_z * C.tan_delta
+    held = need <= r
+    assert 20 < int(held.sum()) < n - 20
+    assert float(res["x_momentum"][held].abs().max()) == 0.0 and float(res["y_momentum"][held].abs().max()) == 0.0
+    excess = (1 - r / need)[~held]
+    torch.testing.assert_close(res["x_momentum"][~held], -(need_x * (1 - r / need))[~held])
+    torch.testing.assert_close(res["y_momentum"][~held], -(need_y * (1 - r / need))[~held])
+    assert (excess > 0).all()
+    regularized = sh2d.residuals(f, C)
+    assert float(regularized["x_momentum"][held].abs().min()) > 0.0
+
+
+def test_projection_friction_is_finite_when_dry_and_strategies_agree():
+    zero = torch.zeros(4, requires_grad=True)
+    f = sh2d.Fields2D(*(zero * 1.0 for _ in range(12)))
+    c = dataclasses.replace(C, friction_law="projection")
+    total = sum(r.square().sum() for r in sh2d.residuals(f, c).values())
+    (grad,) = torch.autograd.grad(total, zero)
+    assert torch.isfinite(total) and torch.isfinite(grad).all()
+    torch.manual_seed(0)
+    net = MLP([-0.4, -0.4, 0], [0.8, 0.4, 0.95], ["h", "u", "v"], 16, 3, "softplus").double()
+    coords = torch.rand(200, 3, dtype=torch.float64) * torch.tensor([1.2, 0.8, 0.95]) + torch.tensor([-0.4, -0.4, 0])
+    results = {s: derivatives.residuals_2d(net, c, coords, s) for s in derivatives.STRATEGIES}
+    for res in results.values():
+        for name, value in res.items():
+            torch.testing.assert_close(value, results["per_flux"][name], atol=1e-12, rtol=1e-10)
 
 @pytest.mark.parametrize("case", ["c4", "pseudo2d_15", "sh1d_coupled"])
 def test_hard_initial_condition_is_exact_and_its_tangents_match_autograd(case):

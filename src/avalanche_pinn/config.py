@@ -177,6 +177,9 @@ class TrainerConfig:
                      f"trainer.max_time={self.max_time!r} must be DD:HH:MM:SS")
 
 
+FRICTION_LAWS = ("regularized", "projection")
+
+
 @dataclass
 class PhysicsConfig:
     derivatives: str
@@ -184,8 +187,11 @@ class PhysicsConfig:
     velocity_smoothing: float = 1e-3
     shear_smoothing: float = 1e-2
     compile: bool = False
+    friction_law: str = "regularized"
 
     def __post_init__(self):
+        _require(self.friction_law in FRICTION_LAWS,
+                 f"physics.friction_law={self.friction_law!r}: expected one of {', '.join(FRICTION_LAWS)}")
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")
         _require(isinstance(self.compile, bool), f"physics.compile={self.compile!r} must be true or false")
         _require(not self.compile or self.derivatives == "forward",

@@ -55,7 +55,8 @@ class PINNModule(L.LightningModule):
             self.constants = scene.constants(float(physics_cfg["sign_smoothing"]))
         else:
             self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
-                                                    float(physics_cfg["shear_smoothing"]))
+                                                    float(physics_cfg["shear_smoothing"]),
+                                                    str(physics_cfg.get("friction_law", "regularized")))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
         # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))

@@ -9,6 +9,16 @@
 (planar bed: g_z constant, so d(g_z h)/dy = g_z h_y). The kinks are regularised, finite at |U| = 0 and h = 0:
     u / |U|  ~  u / sqrt(u^2 + v^2 + w_U^2),      sgn(a)  ~  a / sqrt(a^2 + w_s^2)
 with widths `velocity_smoothing` (m/s) and `shear_smoothing` (1/s); both tend to the exact forms as w -> 0.
+
+Basal friction, `friction_law`:
+- "regularized" (default): the u / |U| form above. A deposit at rest (U = 0) then feels no friction, so a resting
+  slope is not a solution: the residual asks for a small creeping U to switch the friction on.
+- "projection": Coulomb's law itself, F in r d|U| with r = h g_z tan(delta), where F is the friction force the
+  momentum balance needs, F = g h - internal friction - ((hU)_t + div flux). Written as its natural-map residual
+      R = F - P_r(F + (r / w_U) U),   P_r = projection onto the disc |.| <= r,
+  it is zero exactly when either U = 0 and |F| <= r (held by friction: a resting deposit is an exact solution) or
+  F = r U / |U| (sliding); for |U| >> w_U it equals the regularized residual to O(w_U / |U|). (Momentum
+  residuals carry the sign of the regularized form: R_x = -(F_x - P_r(.)_x).)
 """
 from __future__ import annotations
 
@@ -29,11 +39,13 @@ class Constants2D:
     sin_phi: float
     velocity_smoothing: float = 1e-3
     shear_smoothing: float = 1e-2
+    friction_law: str = "regularized"  # regularized | projection (module docstring)
 
     @classmethod
-    def from_scene(cls, scene, velocity_smoothing: float = 1e-3, shear_smoothing: float = 1e-2) -> "Constants2D":
+    def from_scene(cls, scene, velocity_smoothing: float = 1e-3, shear_smoothing: float = 1e-2,
+                   friction_law: str = "regularized") -> "Constants2D":
         return cls(scene.g_x, scene.g_y, scene.g_z, math.tan(scene.delta), math.sin(scene.phi),
-                   velocity_smoothing, shear_smoothing)
+                   velocity_smoothing, shear_smoothing, friction_law)
 
 
 @dataclass
@@ -60,13 +72,39 @@ def basal_direction(u: torch.Tensor, v: torch.Tensor, c: Constants2D) -> tuple[t
     return u * inv, v * inv
 
 
+def driving_forces(f: Fields2D, c: Constants2D) -> tuple[torch.Tensor, torch.Tensor]:
+    """Gravity and internal friction, the sources without the basal friction."""
+    d_x = c.g_x * f.h - f.h * smooth_sign(f.u_y, c.shear_smoothing) * c.sin_phi * c.g_z * f.h_y
+    d_y = c.g_y * f.h - f.h * smooth_sign(f.v_x, c.shear_smoothing) * c.sin_phi * c.g_z * f.h_x
+    return d_x, d_y
+
+
+def basal_limit(f: Fields2D, c: Constants2D) -> torch.Tensor:
+    """r = h g_z tan(delta): the largest basal friction force (per unit area)."""
+    return f.h * c.g_z * c.tan_delta
+
+
 def sources(f: Fields2D, c: Constants2D) -> tuple[torch.Tensor, torch.Tensor]:
-    """Mohr-Coulomb sources (S_x, S_y)."""
+    """Mohr-Coulomb sources (S_x, S_y), regularized basal friction."""
     dir_x, dir_y = basal_direction(f.u, f.v, c)
-    basal = f.h * c.g_z * c.tan_delta
-    s_x = c.g_x * f.h - dir_x * basal - f.h * smooth_sign(f.u_y, c.shear_smoothing) * c.sin_phi * c.g_z * f.h_y
-    s_y = c.g_y * f.h - dir_y * basal - f.h * smooth_sign(f.v_x, c.shear_smoothing) * c.sin_phi * c.g_z * f.h_x
-    return s_x, s_y
+    basal = basal_limit(f, c)
+    d_x, d_y = driving_forces(f, c)
+    return d_x - dir_x * basal, d_y - dir_y * basal
+
+
+def coulomb_projection_residuals(f: Fields2D, c: Constants2D, balance_x: torch.Tensor, balance_y: torch.Tensor
+                                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """-(F - P_r(F + (r / w_U) U)) with F = driving force - balance_{x,y}, balance = (hU)_t + div flux."""
+    r = basal_limit(f, c)
+    d_x, d_y = driving_forces(f, c)
+    f_x, f_y = d_x - balance_x, d_y - balance_y
+    stiffness = r / c.velocity_smoothing
+    a_x, a_y = f_x + stiffness * f.u, f_y + stiffness * f.v
+    # the floor keeps sqrt's gradient finite at a = 0 (dry and at rest), where r = 0 too
+    norm = torch.sqrt((a_x * a_x + a_y * a_y).clamp_min(1e-36))
+    # P_r(a) = a r / max(|a|, r): no division by |a| inside the disc
+    scale = r / torch.maximum(norm, r)
+    return -(f_x - scale * a_x), -(f_y - scale * a_y)
 
 
 def flux_divergences(f: Fields2D, c: Constants2D) -> dict[str, torch.Tensor]:
@@ -87,12 +125,13 @@ def flux_divergences(f: Fields2D, c: Constants2D) -> dict[str, torch.Tensor]:
 def residuals(f: Fields2D, c: Constants2D, divergences: dict[str, torch.Tensor] | None = None) -> dict[str, torch.Tensor]:
     """R_mass, R_x, R_y. `divergences` may come from per-flux autograd instead of the chain rule."""
     d = flux_divergences(f, c) if divergences is None else divergences
-    s_x, s_y = sources(f, c)
-    return {
-        "mass": d["mass_t"] + d["mass_div"],
-        "x_momentum": d["x_t"] + d["x_div"] - s_x,
-        "y_momentum": d["y_t"] + d["y_div"] - s_y,
-    }
+    balance_x, balance_y = d["x_t"] + d["x_div"], d["y_t"] + d["y_div"]
+    if c.friction_law == "projection":
+        r_x, r_y = coulomb_projection_residuals(f, c, balance_x, balance_y)
+    else:
+        s_x, s_y = sources(f, c)
+        r_x, r_y = balance_x - s_x, balance_y - s_y
+    return {"mass": d["mass_t"] + d["mass_div"], "x_momentum": r_x, "y_momentum": r_y}
 
 
 def composite_fluxes(h, u, v, c: Constants2D) -> dict[str, torch.Tensor]:
