@@ -63,18 +63,3 @@ def test_a_causal_run_trains_and_logs_the_last_weight(tmp_path, tiny_overrides):
     assert history["causal_weight_last"].between(0.0, 1.0).all()
     assert history["loss"].iloc[-1] < history["loss"].iloc[0]
 
-
-def test_time_balance_makes_every_chunk_count_alike_at_power_one():
-    from avalanche_pinn.models.causal import time_balanced_loss
-
-    t = torch.tensor([0.05, 0.1, 0.3, 0.6, 0.7])
-    pointwise = torch.tensor([4.0, 2.0, 5.0, 0.01, 0.03], requires_grad=True)
-    plain, w0 = time_balanced_loss(pointwise, t, 0.0, 1.0, 4, 0.0)  # chunks 0, 1, 2 (3 empty)
-    assert torch.allclose(w0, torch.tensor([1.0, 1.0, 1.0, 0.0]))
-    assert plain.item() == pytest.approx((3.0 + 5.0 + 0.02) / 3)
-    loss, w1 = time_balanced_loss(pointwise, t, 0.0, 1.0, 4, 1.0)
-    contributions = (w1 * torch.tensor([3.0, 5.0, 0.02, 0.0]))[:3]
-    assert torch.allclose(contributions, contributions[0].expand(3))  # w_i L_i the same in every filled chunk
-    assert w1[:3].mean().item() == pytest.approx(1.0) and w1[3] == 0.0
-    loss.backward()  # the weights are constants: d loss / d r_j = w_chunk(j) / (n_j * n_filled)
-    assert pointwise.grad[3].item() == pytest.approx(w1[2].item() / 2 / 3)

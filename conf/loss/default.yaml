@@ -9,6 +9,3 @@ w_volume: 0.0
 # time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
 causal_eps: 0.0
 causal_chunks: 16
-# time-balanced PDE loss (models/causal.py): chunk i of the same causal_chunks time chunks weighted by
-# (mean over chunks / L_i)^time_balance, so that late, thin flow is not drowned by the early collapse; 0: off
-time_balance: 0.0

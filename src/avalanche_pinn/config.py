@@ -109,7 +109,6 @@ class LossConfig:
     w_volume: float = 0.0
     causal_eps: float = 0.0
     causal_chunks: int = 16
-    time_balance: float = 0.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):

@@ -118,9 +118,7 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
     """The training objective of the final network (every term it trains, with its weight; no reference) on
     `n_sets` point sets drawn with a fixed seed: the same points for every seed of a configuration, so restarts can
     be ranked by how well they satisfy the physics without looking at the answer (report.py selects by it)."""
-    # the plain mean of the PDE residual (no causal or time-balance weights), whatever stage training stopped in
-    causal_eps, time_balance = module.causal_eps, module.time_balance
-    module.causal_eps = module.time_balance = 0.0
+    causal_eps, module.causal_eps = module.causal_eps, 0.0  # the plain mean, whatever stage training stopped in
     sums: dict[str, float] = {}
     try:
         for k in range(n_sets):
@@ -130,7 +128,7 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
             for name, value in terms.items():
                 sums[name] = sums.get(name, 0.0) + float(value.detach()) / n_sets
     finally:
-        module.causal_eps, module.time_balance = causal_eps, time_balance
+        module.causal_eps = causal_eps
     total = sum(module.weights[name] * value for name, value in sums.items())
     return {"holdout_loss": total, **{f"holdout_loss_{name}": value for name, value in sums.items()}}
 

@@ -41,17 +41,3 @@ def causal_loss(pointwise: torch.Tensor, t: torch.Tensor, t_min: float, t_max: f
     losses, filled = chunk_means(pointwise, index, n_chunks)
     weights = causal_weights(losses, eps) * filled
     return (weights * losses).sum() / filled.sum(), weights
-
-
-def time_balanced_loss(pointwise: torch.Tensor, t: torch.Tensor, t_min: float, t_max: float, n_chunks: int,
-                       power: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """(loss, weights): chunk i's mean-square residual L_i weighted by (mean_k L_k / L_i)^power (detached, normalised
-    to mean 1 over the non-empty chunks): the chunks where the residual is small -- a thin late deposit, whose
-    residuals scale with its depth -- count as much as the early collapse. power = 0 is the plain chunk mean."""
-    index = chunk_index(t, t_min, t_max, n_chunks)
-    losses, filled = chunk_means(pointwise, index, n_chunks)
-    with torch.no_grad():
-        mean = losses[filled].mean()
-        weights = torch.where(filled, (mean / losses.clamp_min(1e-30)) ** power, torch.zeros_like(losses))
-        weights = weights * (filled.sum() / weights.sum())
-    return (weights * losses).sum() / filled.sum(), weights

@@ -15,7 +15,7 @@ import torch
 
 from ..physics.sh2d import Constants2D
 from . import derivatives
-from .causal import causal_loss, time_balanced_loss
+from .causal import causal_loss
 from .constraints import HardInitialCondition
 from .mlp import MLP
 
@@ -61,7 +61,6 @@ class PINNModule(L.LightningModule):
         # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
         self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
-        self.time_balance = float(loss_cfg.get("time_balance", 0.0))
         self._causal_weights: torch.Tensor | None = None  # the last step's chunk weights (logged)
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
@@ -112,18 +111,13 @@ class PINNModule(L.LightningModule):
         pointwise = pointwise_fn(coords)
         # Adam stage only: the weights move with every evaluation, and L-BFGS's line search needs one fixed objective
         # (with them it stalls at its first step)
-        if (self.causal_eps <= 0 and self.time_balance <= 0) or self.global_step >= self.adam_steps:
+        if self.causal_eps <= 0 or self.global_step >= self.adam_steps:
             return pointwise.mean()
         # chunks equal in the time the layers see (the warped time when model.time_warp > 0: short chunks over the
         # fast early transient, where a wrong start must be caught)
         t_min, t_max = float(self.scene.lower[-1]), float(self.scene.upper[-1])
-        warped = self._warped_time(coords[:, -1])
-        if self.time_balance > 0:
-            loss, self._causal_weights = time_balanced_loss(pointwise, warped, t_min, t_max, self.causal_chunks,
-                                                            self.time_balance)
-        else:
-            loss, self._causal_weights = causal_loss(pointwise, warped, t_min, t_max, self.causal_chunks,
-                                                     self.causal_eps)
+        loss, self._causal_weights = causal_loss(pointwise, self._warped_time(coords[:, -1]), t_min, t_max,
+                                                 self.causal_chunks, self.causal_eps)
         return loss
 
     def loss_terms(self, points) -> dict[str, torch.Tensor]:
