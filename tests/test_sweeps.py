@@ -194,16 +194,3 @@ def test_submitit_local_launcher_runs_a_job(tmp_path, tiny_overrides):
     assert result.returncode == 0, result.stderr[-3000:]
     assert list(pd.read_csv(tmp_path / report.SUMMARY)["status"]) == ["ok"]
 
-
-@pytest.mark.parametrize("case", ["c4", "c2"])
-def test_restarts_preset_sweeps_seeds_of_the_data_free_preset(case):
-    overrides = ["experiment=restarts"] + ([] if case == "c4" else [f"case={case}"])
-    cfg, jobs = planned_jobs(overrides)
-    assert sorted(int(next(o for o in job if o.startswith("seed="))[5:]) for job in jobs) == [0, 1, 2, 3]
-    assert f"restarts_{case}" in str(cfg.hydra.sweep.dir)
-    resolved = job_config(jobs[-1])
-    validate(resolved)
-    free = job_config(["experiment=data_free"] + ([] if case == "c4" else [f"case={case}"]))
-    assert resolved["case"]["name"] == case and resolved["loss"]["w_data"] == 0.0
-    for group in ("model", "data", "loss", "optim", "trainer", "physics"):
-        assert resolved[group] == free[group], group

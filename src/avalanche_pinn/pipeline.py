@@ -117,7 +117,8 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
                  n_sets: int = HOLDOUT_SETS) -> dict[str, float]:
     """The training objective of the final network (every term it trains, with its weight; no reference) on
     `n_sets` point sets drawn with a fixed seed: the same points for every seed of a configuration, so restarts can
-    be ranked by how well they satisfy the physics without looking at the answer (report.py selects by it)."""
+    be ranked by how well they satisfy the physics without looking at the answer (report.py's selected.csv). On the
+    2D piles it is dominated by the first ~20 ms (the collapse), so it says little about the late deposit."""
     causal_eps, module.causal_eps = module.causal_eps, 0.0  # the plain mean, whatever stage training stopped in
     sums: dict[str, float] = {}
     try:
