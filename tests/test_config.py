@@ -4,6 +4,7 @@ import subprocess
 import sys
 
 import pytest
+from omegaconf import OmegaConf
 
 from avalanche_pinn.config import ConfigError, validate
 from conftest import CONF, ROOT, compose
@@ -137,3 +138,12 @@ def test_2d_bad_values_are_config_errors():
         validate(compose(["case=c4", "case.H0_m=-1"]))
     with pytest.raises(ConfigError, match="reference.cfl"):
         validate(compose(["case=c4", "reference.cfl=1.5"]))
+
+
+@pytest.mark.parametrize("case", ["pseudo2d_15", "pseudo2d_20", "pseudo2d_30"])
+def test_data_free_strip_preset_is_the_data_free_one_with_half_uniform_times(case):
+    strip = compose(["experiment=data_free_strip", f"case={case}"])
+    free = compose(["experiment=data_free", f"case={case}", "data.time_distribution=log_mixed"])
+    validate(strip)
+    assert OmegaConf.to_container(strip, resolve=True) == OmegaConf.to_container(free, resolve=True)
+    assert compose(["experiment=data_free_strip"]).case.name == "pseudo2d_15"

@@ -1,0 +1,12 @@
+# @package _global_
+# The strips from physics alone (python train.py experiment=data_free_strip case=pseudo2d_15|pseudo2d_20|pseudo2d_30):
+# the data-free preset with half of the collocation times uniform over the window and half uniform in
+# log(1 + t / 10 ms). A strip flows for the whole window instead of collapsing and stopping like a pile, and with
+# the piles' log times alone it loses mass late (V/V0 min 0.930-0.941); with these it kept V/V0 >= 0.95 at every
+# snapshot in all five runs measured (README "2D without deposit data").
+defaults:
+  - data_free
+  - override /case: pseudo2d_15
+  - _self_
+data:
+  time_distribution: log_mixed
