@@ -9,10 +9,18 @@ each row is one draw. Runs made before metrics.json carried `holdout_loss` are s
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+import torch
 from omegaconf import OmegaConf
 
-from avalanche_pinn.pipeline import score_run
+from avalanche_pinn.models.pinn_module import PINNModule
+from avalanche_pinn.pipeline import HOLDOUT_SEED, HOLDOUT_SETS, build_datamodule, score_run
+from avalanche_pinn.reference.api import load_or_compute
+from avalanche_pinn.scenes import build_scene
+
+# time bands (s) of the held-out PDE residual: the collapse against the late deposit
+BANDS = ((0.0, 0.02), (0.02, 0.1), (0.1, 0.3), (0.3, 1.0))
 
 RESULTS = Path("benchmarks/results")
 RUNS = {
@@ -25,6 +33,27 @@ RUNS = {
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s", "holdout_loss", "holdout_loss_pde", "holdout_loss_volume")
+
+
+def diagnostics(run: str) -> dict[str, float]:
+    """Reference-free diagnostics of a finished run: the mean squared PDE residual on the held-out points per time
+    band, and the h-weighted speed of the wet material (h > the scene's wet threshold) at the last snapshot."""
+    run_dir = Path(run)
+    cfg = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+    scene = build_scene(cfg.case)
+    datamodule = build_datamodule(cfg, scene, load_or_compute(scene, cfg.reference), None)
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, int(cfg.trainer.epochs))
+    module.load_state_dict(torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu",
+                                      weights_only=False)["state_dict"])
+    points = torch.cat([datamodule.sample_holdout(HOLDOUT_SEED + k).collocation for k in range(HOLDOUT_SETS)])
+    residual = module._pde_pointwise(points).detach().numpy()
+    t = points[:, -1].numpy()
+    out = {f"residual_{a:g}_{b:g}s": float(residual[(t >= a) & (t < b)].mean()) for a, b in BANDS}
+    fields = np.load(run_dir / "fields.npz")
+    h, speed = fields["h"][-1], np.hypot(fields["u"][-1], fields["v"][-1])
+    wet = h > scene.wet_threshold
+    out["final_wet_speed_m_s"] = float((h[wet] * speed[wet]).sum() / h[wet].sum())
+    return out
 
 
 def main() -> None:
@@ -40,7 +69,7 @@ def main() -> None:
                 metrics.update(score_run(run))
             info = json.loads((Path(run) / "run_info.json").read_text())
             rows.append({"variant": variant, "seed": int(OmegaConf.load(Path(run) / ".hydra" / "config.yaml").seed),
-                         **{k: metrics.get(k) for k in KEEP}, "git_commit": info.get("git_commit"), "run_dir": run})
+                         **{k: metrics.get(k) for k in KEEP}, **diagnostics(run), "git_commit": info.get("git_commit"), "run_dir": run})
     frame = pd.DataFrame(rows)
     frame.to_csv(RESULTS / "data_free_seeds_c4.csv", index=False)
     print(frame.drop(columns=["run_dir", "git_commit"]).round(4).to_string(index=False))
@@ -49,7 +78,10 @@ def main() -> None:
         print(f"{variant}: {len(sub)} runs, IoU mean {sub.iou_mean.mean():.3f} min {sub.iou_mean.min():.3f} max "
               f"{sub.iou_mean.max():.3f}, >= 0.69 in {(sub.iou_mean >= 0.69).sum()}; V/V0 min >= 0.95 in "
               f"{(sub.volume_ratio_min >= 0.95).sum()}; RMSE max {sub.rmse_h_global_m.max() * 1e3:.2f} mm; "
-              f"Spearman(holdout_loss, IoU) = {rho:+.2f}")
+              f"Spearman(holdout_loss, IoU) = {rho:+.2f}; final wet speed {sub.final_wet_speed_m_s.min():.2f}-"
+              f"{sub.final_wet_speed_m_s.max():.2f} m/s (mean {sub.final_wet_speed_m_s.mean():.2f}); peak mean speed "
+              f"{sub.mean_speed_peak_m_s.min():.2f}-{sub.mean_speed_peak_m_s.max():.2f} m/s; residual "
+              + ", ".join(f"{c[9:]} {sub[c].mean():.2g}" for c in sub.columns if c.startswith("residual_")))
     print(f"wrote {RESULTS / 'data_free_seeds_c4.csv'}")
 
 
