@@ -14,10 +14,7 @@ import pandas as pd
 import torch
 from omegaconf import OmegaConf
 
-from avalanche_pinn.models.pinn_module import PINNModule
-from avalanche_pinn.pipeline import HOLDOUT_SEED, HOLDOUT_SETS, build_datamodule, score_run
-from avalanche_pinn.reference.api import load_or_compute
-from avalanche_pinn.scenes import build_scene
+from avalanche_pinn.pipeline import HOLDOUT_SEED, HOLDOUT_SETS, load_run, score_run
 
 # time bands (s) of the held-out PDE residual: the collapse against the late deposit
 BANDS = ((0.0, 0.02), (0.02, 0.1), (0.1, 0.3), (0.3, 1.0))
@@ -39,12 +36,8 @@ def diagnostics(run: str) -> dict[str, float]:
     """Reference-free diagnostics of a finished run: the mean squared PDE residual on the held-out points per time
     band, and the h-weighted speed of the wet material (h > the scene's wet threshold) at the last snapshot."""
     run_dir = Path(run)
-    cfg = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
-    scene = build_scene(cfg.case)
-    datamodule = build_datamodule(cfg, scene, load_or_compute(scene, cfg.reference), None)
-    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, int(cfg.trainer.epochs))
-    module.load_state_dict(torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu",
-                                      weights_only=False)["state_dict"])
+    _, module, datamodule = load_run(run_dir)
+    scene = module.scene
     points = torch.cat([datamodule.sample_holdout(HOLDOUT_SEED + k).collocation for k in range(HOLDOUT_SETS)])
     residual = module._pde_pointwise(points).detach().numpy()
     t = points[:, -1].numpy()

@@ -134,9 +134,9 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
     return {"holdout_loss": total, **{f"holdout_loss_{name}": value for name, value in sums.items()}}
 
 
-def score_run(run_dir: str | Path) -> dict[str, float]:
-    """holdout_loss of a finished run, rebuilt from its .hydra/config.yaml and checkpoints/last.ckpt (runs made
-    before metrics.json carried it)."""
+def load_run(run_dir: str | Path) -> tuple[DictConfig, PINNModule, PointsDataModule]:
+    """A finished run rebuilt from its .hydra/config.yaml and checkpoints/last.ckpt: its config, its module with the
+    final weights, and its point sampler (for held-out points)."""
     run_dir = Path(run_dir)
     cfg = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
     scene = build_scene(cfg.case)
@@ -148,6 +148,12 @@ def score_run(run_dir: str | Path) -> dict[str, float]:
                                       weights_only=False)["state_dict"])
     if scene.dimension == 2:
         module.volume_cell_area = datamodule.volume_cell_area
+    return cfg, module, datamodule
+
+
+def score_run(run_dir: str | Path) -> dict[str, float]:
+    """holdout_loss of a finished run (for runs made before metrics.json carried it)."""
+    _, module, datamodule = load_run(run_dir)
     return holdout_loss(module, datamodule)
 
 
