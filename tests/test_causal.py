@@ -63,3 +63,48 @@ def test_a_causal_run_trains_and_logs_the_last_weight(tmp_path, tiny_overrides):
     assert history["causal_weight_last"].between(0.0, 1.0).all()
     assert history["loss"].iloc[-1] < history["loss"].iloc[0]
 
+
+
+def test_depth_scaled_weights_follow_the_chunk_maximum_depth_and_are_capped():
+    from avalanche_pinn.models.causal import depth_scaled_loss
+
+    t = torch.tensor([0.1, 0.2, 0.6, 0.7, 0.9])
+    h = torch.tensor([0.2, 0.1, 0.02, 0.01, 0.0])  # chunk 0: h_max 0.2, chunk 1: 0.02, chunk 2: dry
+    pointwise = torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0], requires_grad=True)
+    loss, weights = depth_scaled_loss(pointwise, h, t, 0.0, 1.0, 4, h_ref=0.2, max_weight=1e3)
+    # chunks [0, .25), [.25, .5), [.5, .75), [.75, 1]: t = 0.1, 0.2 -> 0; 0.6, 0.7 -> 2; 0.9 -> 3
+    assert weights[0].item() == pytest.approx(1.0)
+    assert weights[2].item() == pytest.approx((0.2 / 0.02) ** 2)
+    assert weights[3].item() == pytest.approx(1e3)  # dry chunk: the cap
+    expected = (1.0 + 2.0 + 100 * (3.0 + 4.0) + 1e3 * 5.0) / 5
+    assert loss.item() == pytest.approx(expected)
+    loss.backward()
+    assert pointwise.grad[2].item() == pytest.approx(100 / 5)  # the weights are constants
+
+
+def test_depth_scaling_is_invariant_to_thinning_the_flow():
+    """A uniformly thinner flow (h and every residual times a) has the same depth-scaled loss: the thin sheet
+    gains nothing, unlike under a plain mean."""
+    from avalanche_pinn.models.causal import depth_scaled_loss
+
+    torch.manual_seed(0)
+    t, h, residual = torch.rand(400), 0.2 * torch.rand(400), torch.randn(400)
+    full, _ = depth_scaled_loss(residual.square(), h, t, 0.0, 1.0, 8, h_ref=0.2)
+    thin, _ = depth_scaled_loss((0.1 * residual).square(), 0.1 * h, t, 0.0, 1.0, 8, h_ref=0.2)
+    assert thin.item() == pytest.approx(full.item(), rel=1e-5)
+    assert (0.1 * residual).square().mean().item() == pytest.approx(0.01 * residual.square().mean().item())
+
+
+def test_a_depth_scaled_2d_run_trains_and_logs_the_last_weight(tmp_path):
+    from test_end_to_end_2d import TINY_2D
+
+    overrides = ["experiment=data_free", "loss.depth_scale_chunks=8",
+                 *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))]]
+    assert train(compose(overrides), tmp_path)["status"] == "ok"
+    history = pd.read_csv(tmp_path / "loss_history.csv")
+    assert (history["depth_weight_last"] > 0.0).all() and "causal_weight_last" not in history
+
+
+def test_depth_scaling_with_causal_weighting_is_refused():
+    with pytest.raises(ConfigError, match="depth_scale_chunks"):
+        validate(compose(["case=c4", "loss.depth_scale_chunks=16", "loss.causal_eps=1.0"]))
