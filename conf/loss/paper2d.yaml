@@ -9,6 +9,3 @@ w_volume: 0.0
 # time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
 causal_eps: 0.0
 causal_chunks: 16
-# depth-scaled PDE loss (models/causal.py): the residual in each of depth_scale_chunks equal chunks of the (warped)
-# time divided by the network's own largest depth there, relative to H0; 0: off (the paper)
-depth_scale_chunks: 0

@@ -109,7 +109,6 @@ class LossConfig:
     w_volume: float = 0.0
     causal_eps: float = 0.0
     causal_chunks: int = 16
-    depth_scale_chunks: int = 0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
@@ -117,9 +116,6 @@ class LossConfig:
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
         _number("loss", "causal_chunks", self.causal_chunks, int)
         _require(self.causal_chunks >= 1, f"loss.causal_chunks={self.causal_chunks} must be an integer >= 1")
-        _number("loss", "depth_scale_chunks", self.depth_scale_chunks, int)
-        _require(not (self.depth_scale_chunks > 0 and self.causal_eps > 0),
-                 "loss.depth_scale_chunks and loss.causal_eps are two weightings of the same chunks: use one")
 
 
 @dataclass

@@ -41,25 +41,3 @@ def causal_loss(pointwise: torch.Tensor, t: torch.Tensor, t_min: float, t_max: f
     losses, filled = chunk_means(pointwise, index, n_chunks)
     weights = causal_weights(losses, eps) * filled
     return (weights * losses).sum() / filled.sum(), weights
-
-
-def chunk_max(values: torch.Tensor, index: torch.Tensor, n_chunks: int) -> torch.Tensor:
-    """Maximum of values per chunk (0 for an empty chunk)."""
-    return values.new_zeros(n_chunks).scatter_reduce(0, index, values, reduce="amax", include_self=True)
-
-
-def depth_scaled_loss(pointwise: torch.Tensor, h: torch.Tensor, t: torch.Tensor, t_min: float, t_max: float,
-                      n_chunks: int, h_ref: float, max_weight: float = 1e4) -> tuple[torch.Tensor, torch.Tensor]:
-    """(loss, weights): the squared residual at a point of chunk i weighted by (h_ref / h_max,i)^2, h_max,i the
-    network's own largest depth in that chunk (detached). The residuals scale with the depth, so a deposit that has
-    spread to 1/15 of the pile's height weighs 1/200 of the collapse in a plain mean and its creep costs nothing;
-    scaled by its own depth every time counts alike. Unlike a per-point depth scale the dry points keep their plain
-    weight within a chunk, and unlike a weight from the residual itself thinning the flow does not lower the loss
-    (the scaled residual of a uniformly thinner flow is unchanged), so the thin-sheet solution gains nothing.
-    Weights are capped at max_weight (an empty or dry chunk)."""
-    index = chunk_index(t, t_min, t_max, n_chunks)
-    with torch.no_grad():
-        h_max = chunk_max(h.detach(), index, n_chunks)
-        weights = (h_ref / h_max.clamp_min(h_ref / max_weight ** 0.5)) ** 2
-    return (weights[index] * pointwise).mean(), weights
-

@@ -15,7 +15,7 @@ import torch
 
 from ..physics.sh2d import Constants2D
 from . import derivatives
-from .causal import causal_loss, depth_scaled_loss
+from .causal import causal_loss
 from .constraints import HardInitialCondition
 from .mlp import MLP
 
@@ -61,11 +61,6 @@ class PINNModule(L.LightningModule):
         # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
         self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
-        # residuals scaled by the network's own depth per time chunk (models/causal.py); 0 = off
-        self.depth_scale_chunks = int(loss_cfg.get("depth_scale_chunks", 0))
-        self.depth_reference = float(getattr(scene, "H0", 1.0))
-        if self.depth_scale_chunks > 0 and ("h" not in outputs or self.causal_eps > 0):
-            raise ValueError("loss.depth_scale_chunks needs an h output and no causal weighting (loss.causal_eps=0)")
         self._causal_weights: torch.Tensor | None = None  # the last step's chunk weights (logged)
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
@@ -116,19 +111,13 @@ class PINNModule(L.LightningModule):
         pointwise = pointwise_fn(coords)
         # Adam stage only: the weights move with every evaluation, and L-BFGS's line search needs one fixed objective
         # (with them it stalls at its first step)
-        if (self.causal_eps <= 0 and self.depth_scale_chunks <= 0) or self.global_step >= self.adam_steps:
+        if self.causal_eps <= 0 or self.global_step >= self.adam_steps:
             return pointwise.mean()
         # chunks equal in the time the layers see (the warped time when model.time_warp > 0: short chunks over the
         # fast early transient, where a wrong start must be caught)
         t_min, t_max = float(self.scene.lower[-1]), float(self.scene.upper[-1])
-        warped = self._warped_time(coords[:, -1])
-        if self.depth_scale_chunks > 0:
-            with torch.no_grad():
-                h = self.net(coords)[:, self.net.outputs.index("h")]
-            loss, self._causal_weights = depth_scaled_loss(pointwise, h, warped, t_min, t_max,
-                                                           self.depth_scale_chunks, self.depth_reference)
-            return loss
-        loss, self._causal_weights = causal_loss(pointwise, warped, t_min, t_max, self.causal_chunks, self.causal_eps)
+        loss, self._causal_weights = causal_loss(pointwise, self._warped_time(coords[:, -1]), t_min, t_max,
+                                                 self.causal_chunks, self.causal_eps)
         return loss
 
     def loss_terms(self, points) -> dict[str, torch.Tensor]:
@@ -257,10 +246,8 @@ class PINNModule(L.LightningModule):
         row.update({f"loss_{k}": float(v.detach()) for k, v in terms.items()})
         row["lr"] = adam.param_groups[0]["lr"]
         if self._causal_weights is not None:
-            # causal: the last chunk's weight, near 1 once the whole window is resolved; depth-scaled: the last
-            # chunk's (H0 / h_max)^2, how much thinner the late flow is than the pile
-            name = "depth_weight_last" if self.depth_scale_chunks > 0 else "causal_weight_last"
-            row[name] = float(self._causal_weights[-1])
+            # the last chunk's weight: near 1 once the whole window is resolved
+            row["causal_weight_last"] = float(self._causal_weights[-1])
         self.history.append(row)
         # Straight to the logger: self.log would re-emit the last value at every step in between.
         self.log("loss", row["loss"], prog_bar=True, logger=False, batch_size=1)
