@@ -27,6 +27,10 @@ RUNS = {
                   "outputs/df_seed5"] + [f"multirun/restarts_c4/{j}" for j in range(4)],
     "data_free physics.friction_law=projection": [f"outputs/df_proj_seed{s}" for s in range(4)],
     "data_free loss.w_data=50": ["outputs/df_plus_data", "outputs/dfd_seed1"] + [f"multirun/restarts_c4_data/{j}" for j in range(4)],
+    # python train.py -m experiment=data_free data.n_collocation=16000 seed=0,1 (and 2,3) hydra.sweep.dir=multirun/df_n16k_a (b)
+    "data_free data.n_collocation=16000": [f"multirun/df_n16k_{part}/{j}" for part in "ab" for j in range(2)],
+    # the same with loss.depth_scale_chunks=16 (commit 1ab4e14, removed after these two runs)
+    "data_free loss.depth_scale_chunks=16 (removed)": ["multirun/df_depth_a/0", "multirun/df_depth_b/0"],
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s", "holdout_loss", "holdout_loss_pde", "holdout_loss_volume")
