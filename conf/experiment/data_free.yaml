@@ -2,7 +2,8 @@
 # 2D from physics alone (python train.py experiment=data_free [case=c1|c2|c3|pseudo2d_15|...]): the c4_cpu budget
 # and ingredients with no deposit data, collocation inside a front-speed bound computed from the scene's
 # parameters (data.collocation_region=kinematic) instead of the reference's wetted region -- nothing here needs
-# the answer -- collocation times uniform in log(1 + t / 10 ms), an average of the weights, and half the budget.
+# the answer -- collocation times uniform in log(1 + t / 10 ms), twice the points, an average of the weights, and
+# half the epochs.
 # The paper could not do this (section 5.2: the network collapsed to h = u = v = 0).
 defaults:
   - c4_cpu
@@ -11,6 +12,9 @@ loss:
   w_data: 0.0
 data:
   collocation_region: kinematic
+  # twice c4_cpu's points: over 4 C4 runs V/V0 stayed >= 0.972 at every snapshot (8,000 points: >= 0.95 in 7 of 10
+  # runs, down to 0.885) and the mean IoU was 62.4 % (58.3 %); ~2x the time per step (README)
+  n_collocation: 16000
   # as many points in the first 10 ms as in each later factor-of-e span, matching model.time_warp = 0.01: without
   # data nothing else stops the network from jumping from the pile to a thin sheet within the first milliseconds
   # (C4 mean IoU 3.5 % with the mixed times, 45 % with Beta(1, 3), 57-74 % with these; README). The strips, which
