@@ -22,18 +22,21 @@ BANDS = ((0.0, 0.02), (0.02, 0.1), (0.1, 0.3), (0.3, 1.0))
 RESULTS = Path("benchmarks/results")
 RUNS = {
     # variant: run folders (outputs/<name> single runs; multirun/restarts_c4*/<job> seed sweeps
-    # `python train.py -m experiment=data_free [loss.w_data=50] seed=0,1,2,3 hydra.sweep.dir=multirun/restarts_c4[_data]`)
-    "data_free": ["outputs/df_p_r250", "outputs/df_seed1", "outputs/df_seed2", "outputs/df_seed3", "outputs/df_seed4",
+    # `python train.py -m experiment=data_free data.n_collocation=8000 [loss.w_data=50] seed=0,1,2,3
+    # hydra.sweep.dir=multirun/restarts_c4[_data]`). Until commit ab4cf8b the preset had 8,000 points: those runs
+    # are the "8,000 points" variants (today: add data.n_collocation=8000 to rerun them).
+    "data_free (8,000 points)": ["outputs/df_p_r250", "outputs/df_seed1", "outputs/df_seed2", "outputs/df_seed3", "outputs/df_seed4",
                   "outputs/df_seed5"] + [f"multirun/restarts_c4/{j}" for j in range(4)],
-    "data_free physics.friction_law=projection": [f"outputs/df_proj_seed{s}" for s in range(4)],
-    "data_free loss.w_data=50": ["outputs/df_plus_data", "outputs/dfd_seed1"] + [f"multirun/restarts_c4_data/{j}" for j in range(4)],
-    # python train.py -m experiment=data_free data.n_collocation=16000 seed=0,1 (and 2,3) hydra.sweep.dir=multirun/df_n16k_a (b)
-    "data_free data.n_collocation=16000": [f"multirun/df_n16k_{part}/{j}" for part in "ab" for j in range(2)],
-    # the same with loss.depth_scale_chunks=16 (commit 1ab4e14, removed after these two runs)
-    "data_free loss.depth_scale_chunks=16 (removed)": ["multirun/df_depth_a/0", "multirun/df_depth_b/0"],
+    "data_free (8,000 points) physics.friction_law=projection": [f"outputs/df_proj_seed{s}" for s in range(4)],
+    "data_free (8,000 points) loss.w_data=50": ["outputs/df_plus_data", "outputs/dfd_seed1"] + [f"multirun/restarts_c4_data/{j}" for j in range(4)],
+    # python train.py -m experiment=data_free seed=0,1 (and 2,3) hydra.sweep.dir=multirun/df_n16k_a (b): run as
+    # data.n_collocation=16000 before it became the preset's value (ab4cf8b)
+    "data_free (16,000 points, the preset since ab4cf8b)": [f"multirun/df_n16k_{part}/{j}" for part in "ab" for j in range(2)],
+    # the 8,000-point preset with loss.depth_scale_chunks=16 (commit 1ab4e14, removed after these two runs)
+    "data_free (8,000 points) loss.depth_scale_chunks=16 (removed)": ["multirun/df_depth_a/0", "multirun/df_depth_b/0"],
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
-        "mean_speed_peak_m_s", "holdout_loss", "holdout_loss_pde", "holdout_loss_volume")
+        "mean_speed_peak_m_s")
 
 
 def diagnostics(run: str) -> dict[str, float]:
@@ -66,7 +69,8 @@ def main() -> None:
                 metrics.update(score_run(run))
             info = json.loads((Path(run) / "run_info.json").read_text())
             rows.append({"variant": variant, "seed": int(OmegaConf.load(Path(run) / ".hydra" / "config.yaml").seed),
-                         **{k: metrics.get(k) for k in KEEP}, **diagnostics(run), "git_commit": info.get("git_commit"), "run_dir": run})
+                         **{k: metrics.get(k) for k in KEEP},
+                         **{k: v for k, v in metrics.items() if k.startswith("holdout_loss")}, **diagnostics(run), "git_commit": info.get("git_commit"), "run_dir": run})
     frame = pd.DataFrame(rows)
     frame.to_csv(RESULTS / "data_free_seeds_c4.csv", index=False)
     print(frame.drop(columns=["run_dir", "git_commit"]).round(4).to_string(index=False))

@@ -40,7 +40,8 @@ def time_steps(step, repeats: int, device: torch.device) -> float:
     return (time.perf_counter() - started) / repeats
 
 
-def run(points_1d: int, points_2d: int, repeats: int, device: torch.device) -> pd.DataFrame:
+def run(points_1d: int, points_2d: int, repeats: int, device: torch.device,
+        compile_modes: tuple[str, ...] = ("default",)) -> pd.DataFrame:
     rows = []
     torch.manual_seed(0)
     sc = scene_1d()
@@ -67,8 +68,10 @@ def run(points_1d: int, points_2d: int, repeats: int, device: torch.device) -> p
             rows.append({"dimension": dim, "strategy": strategy, "points": len(coords), "step_ms": 1000 * seconds})
             print(f"{dim}D {strategy:9s} {len(coords):6d} points: {1000 * seconds:8.2f} ms/step", flush=True)
     # torch.compile of the forward-tangent loss (the reverse paths' double backward does not compile)
-    for dim, net, coords in ((1, net1, x1), (2, net2, x2)):
-        compiled = torch.compile(loss_of)
+    for mode, (dim, net, coords) in ((m, case) for m in compile_modes for case in ((1, net1, x1), (2, net2, x2))):
+        torch._dynamo.reset()
+        compiled = torch.compile(loss_of, mode=None if mode == "default" else mode)
+        label = "forward+compile" if mode == "default" else f"forward+compile[{mode}]"
         def step():
             net.zero_grad(set_to_none=True)
             compiled(dim, net, coords, "forward").backward()
@@ -78,11 +81,11 @@ def run(points_1d: int, points_2d: int, repeats: int, device: torch.device) -> p
             compile_s = time.perf_counter() - started
             seconds = time_steps(step, repeats, device)
         except Exception as err:  # noqa: BLE001 - a platform without a working compiler: reported, not fatal
-            print(f"{dim}D forward+compile failed: {type(err).__name__}: {err}"[:200], flush=True)
+            print(f"{dim}D {label} failed: {type(err).__name__}: {err}"[:200], flush=True)
             continue
-        rows.append({"dimension": dim, "strategy": "forward+compile", "points": len(coords), "step_ms": 1000 * seconds,
+        rows.append({"dimension": dim, "strategy": label, "points": len(coords), "step_ms": 1000 * seconds,
                      "compile_s": compile_s})
-        print(f"{dim}D forward+compile {len(coords):6d} points: {1000 * seconds:8.2f} ms/step "
+        print(f"{dim}D {label} {len(coords):6d} points: {1000 * seconds:8.2f} ms/step "
               f"(compiled in {compile_s:.1f} s)", flush=True)
     frame = pd.DataFrame(rows)
     for dim in (1, 2):
@@ -100,11 +103,15 @@ def main() -> None:
     parser.add_argument("--points-2d", type=int, default=10000)
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--gpu", action="store_true")
+    parser.add_argument("--compile-modes", nargs="+", default=["default"],
+                        help="torch.compile modes to time (e.g. default max-autotune-no-cudagraphs); other than the "
+                             "default alone, the table goes to derivatives_compile_modes[_gpu].csv")
     args = parser.parse_args()
     device = torch.device("cuda" if args.gpu else "cpu")
-    frame = run(args.points_1d, args.points_2d, args.repeats, device)
+    frame = run(args.points_1d, args.points_2d, args.repeats, device, tuple(args.compile_modes))
     RESULTS.mkdir(parents=True, exist_ok=True)
-    out = RESULTS / f"derivatives{'_gpu' if args.gpu else ''}.csv"
+    stem = "derivatives" if args.compile_modes == ["default"] else "derivatives_compile_modes"
+    out = RESULTS / f"{stem}{'_gpu' if args.gpu else ''}.csv"
     frame.to_csv(out, index=False)
     print(frame.to_string(index=False))
     print(f"wrote {out}")

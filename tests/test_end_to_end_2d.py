@@ -140,3 +140,10 @@ def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path):
     again = score_run(tmp_path)
     for key, value in again.items():
         assert value == pytest.approx(metrics[key], rel=1e-5), key
+    # scored with the plain mean whatever the module's causal weighting, which is restored afterwards
+    from avalanche_pinn.pipeline import holdout_loss, load_run
+
+    _, module, datamodule = load_run(tmp_path)
+    module.causal_eps = 0.1
+    assert holdout_loss(module, datamodule)["holdout_loss"] == pytest.approx(metrics["holdout_loss"], rel=1e-5)
+    assert module.causal_eps == 0.1

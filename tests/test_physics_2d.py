@@ -132,24 +132,31 @@ def test_projection_friction_holds_a_deposit_at_rest_exactly():
     held = need <= r
     assert 20 < int(held.sum()) < n - 20
     assert float(res["x_momentum"][held].abs().max()) == 0.0 and float(res["y_momentum"][held].abs().max()) == 0.0
-    excess = (1 - r / need)[~held]
     torch.testing.assert_close(res["x_momentum"][~held], -(need_x * (1 - r / need))[~held])
     torch.testing.assert_close(res["y_momentum"][~held], -(need_y * (1 - r / need))[~held])
-    assert (excess > 0).all()
     regularized = sh2d.residuals(f, C)
     assert float(regularized["x_momentum"][held].abs().min()) > 0.0
 
 
 def test_projection_friction_is_finite_when_dry_and_strategies_agree():
+    """Dry and at rest: finite with a finite gradient. Through a network: the strategies agree on points in both
+    branches of the projection (held: |F + r U / w| <= r, sliding: outside), with w = 0.1 m/s so both occur."""
     zero = torch.zeros(4, requires_grad=True)
     f = sh2d.Fields2D(*(zero * 1.0 for _ in range(12)))
-    c = dataclasses.replace(C, friction_law="projection")
+    c = dataclasses.replace(C, friction_law="projection", velocity_smoothing=0.1)
     total = sum(r.square().sum() for r in sh2d.residuals(f, c).values())
     (grad,) = torch.autograd.grad(total, zero)
     assert torch.isfinite(total) and torch.isfinite(grad).all()
     torch.manual_seed(0)
     net = MLP([-0.4, -0.4, 0], [0.8, 0.4, 0.95], ["h", "u", "v"], 16, 3, "softplus").double()
     coords = torch.rand(200, 3, dtype=torch.float64) * torch.tensor([1.2, 0.8, 0.95]) + torch.tensor([-0.4, -0.4, 0])
+    fields = derivatives.fields_2d(net, coords, "jacobian")
+    balance = sh2d.flux_divergences(fields, c)
+    d_x, d_y = sh2d.driving_forces(fields, c)
+    a_x = d_x - balance["x_t"] - balance["x_div"] + sh2d.basal_limit(fields, c) * fields.u / c.velocity_smoothing
+    a_y = d_y - balance["y_t"] - balance["y_div"] + sh2d.basal_limit(fields, c) * fields.v / c.velocity_smoothing
+    inside = torch.sqrt(a_x**2 + a_y**2) <= sh2d.basal_limit(fields, c)
+    assert 10 < int(inside.sum()) < len(coords) - 10
     results = {s: derivatives.residuals_2d(net, c, coords, s) for s in derivatives.STRATEGIES}
     for res in results.values():
         for name, value in res.items():

@@ -236,15 +236,18 @@ def test_restarts_are_selected_by_the_holdout_loss_per_setting(tmp_path):
     sweep.mkdir()
     losses = {("c4", 0): 0.20, ("c4", 1): 0.15, ("c4", 2): 0.30, ("c2", 0): 0.10, ("c2", 1): 0.40}
     for num, ((case, seed), loss) in enumerate(losses.items()):
-        metrics = {**ok_2d(0.002, 0.9 - loss), "holdout_loss": loss}
+        # the IoU rises with the loss here: a selection by IoU would pick the other seeds
+        metrics = {**ok_2d(0.002, 0.5 + loss), "holdout_loss": loss}
         write_job(sweep, num, [f"case={case}", f"seed={seed}"], metrics)
-    write_job(sweep, 9, ["case=c4", "seed=3"], {"case": "c4", "status": "failed", "reason": "non-finite loss"})
+    # a failed job with the lowest loss of all is not a candidate
+    write_job(sweep, 9, ["case=c4", "seed=3"], {"case": "c4", "status": "failed", "reason": "non-finite loss",
+                                                "holdout_loss": 0.01})
     report.aggregate(sweep, figures=False)
     selected = pd.read_csv(sweep / report.SELECTED).set_index("case")
     assert selected.loc["c4", "seed"] == 1 and selected.loc["c2", "seed"] == 0
     assert selected.loc["c4", "n_restarts"] == 3 and selected.loc["c4", "seeds"] == "0 1 2"
     assert selected.loc["c4", "restarts_train_time_s"] == pytest.approx(3 * 95.0)
-    assert selected.loc["c4", "iou_mean"] == pytest.approx(0.75)
+    assert selected.loc["c4", "iou_mean"] == pytest.approx(0.65)
 
 
 def test_no_selection_without_seeds_or_holdout_loss(tmp_path):

@@ -121,9 +121,10 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
     2D piles it is dominated by the first ~20 ms (the collapse), so it says little about the late deposit."""
     causal_eps, module.causal_eps = module.causal_eps, 0.0  # the plain mean, whatever stage training stopped in
     sums: dict[str, float] = {}
+    device = next(module.parameters()).device  # Lightning moves the module back to the CPU when fit ends
     try:
         for k in range(n_sets):
-            points = datamodule.sample_holdout(seed + k)
+            points = datamodule.sample_holdout(seed + k, device)
             with torch.enable_grad():  # the reverse derivative strategies differentiate the network
                 terms = module.loss_terms(points)
             for name, value in terms.items():

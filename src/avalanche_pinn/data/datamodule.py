@@ -205,16 +205,22 @@ class PointsDataModule(L.LightningDataModule):
             data_h = torch.as_tensor(self.observations[:, -1], dtype=torch.float32, device=self.device)
         return PointSets(collocation, ic, ic_h, bc, data, data_h, self.sample_volume_points())
 
-    def sample_holdout(self, seed: int) -> PointSets:
-        """A full point set drawn as in training but from its own generator seeded with `seed`; the training
-        generator (and so the training run's point sequence) is left untouched."""
-        generator = self.generator
-        self.generator = torch.Generator(device=self.device)
+    def sample_holdout(self, seed: int, device: torch.device | str | None = None) -> PointSets:
+        """A full point set drawn as in training but from its own CPU generator seeded with `seed` (so the same points
+        on every device), moved to `device` (default: the training device). The training generator, and so the
+        training run's point sequence, is left untouched."""
+        saved = (self.generator, self.device, self.envelope)
+        self.generator = torch.Generator(device="cpu")
         self.generator.manual_seed(seed)
+        self.device = torch.device("cpu")
+        if self.envelope is not None:
+            self.envelope = self.envelope.to(self.device)
         try:
-            return self._sample_all()
+            points = self._sample_all()
         finally:
-            self.generator = generator
+            self.generator, self.device, self.envelope = saved
+        target = torch.device(device) if device is not None else self.device
+        return PointSets(*(None if p is None else p.to(target) for p in vars(points).values()))
 
     # -- Lightning hooks ------------------------------------------------------------------------------------
     def setup(self, stage: str | None = None) -> None:

@@ -46,7 +46,7 @@ class PINNModule(L.LightningModule):
             self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge)
         # the volume the PDE conserves: that of the initial depth the network starts from
         self.initial_volume = scene.initial_volume(edge) if scene.dimension == 2 else None
-        self.volume_cell_area = 0.0  # the volume term's quadrature weight (from the datamodule at fit start)
+        self.volume_cell_area: float | None = None  # the volume term's quadrature weight (datamodule, fit start)
         self.strategy = str(physics_cfg["derivatives"])
         # torch.compile of the PDE loss (forward strategy only: the reverse paths' double backward does not compile)
         self.compile = bool(physics_cfg.get("compile", False))
@@ -143,6 +143,8 @@ class PINNModule(L.LightningModule):
             # global volume at a few times against V0 (relative), midpoint quadrature over the domain
             n_times, n_cells, dim = points.volume.shape
             h = self.net(points.volume.reshape(-1, dim))[:, outputs.index("h")].reshape(n_times, n_cells)
+            if self.volume_cell_area is None:
+                raise RuntimeError("the volume term needs volume_cell_area (set at fit start, or by pipeline.load_run)")
             volume = h.sum(dim=1) * self.volume_cell_area
             terms["volume"] = ((volume - self.initial_volume) / self.initial_volume).square().mean()
         return terms

@@ -589,7 +589,10 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         # fluxes between resting cells are zero and the Coulomb hold compares two impulses that both scale with dt).
         # It happens when the yield test of active_bbox (centred slopes) calls a rim cell unheld that the scheme's
         # own friction test holds; without this the run would step to t_max and report the deposit as moving.
-        unchanged = not hu0b.any() and not hv0b.any() and np.array_equal(hn, h0b[G:-G, G:-G]) \
+        # Both RK stages must leave it unchanged: a rim cell that moved in stage 1 and was held again in stage 2 moves
+        # mass by O(dt^2), which a short step (clipped to a snapshot time) could round away.
+        unchanged = not hu0b.any() and not hv0b.any() and not hu1.any() and not hv1.any() \
+            and np.array_equal(h1, h0b[G:-G, G:-G]) and np.array_equal(hn, h0b[G:-G, G:-G]) \
             and not hun.any() and not hvn.any()
         H[inner] = hn
         HU[inner] = hun
