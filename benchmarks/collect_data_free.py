@@ -2,7 +2,9 @@
 
 The runs are the README commands ("2D without deposit data"): the single C4 run in outputs/df_p_r250
 (`python train.py experiment=data_free hydra.run.dir=outputs/df_p_r250`), the sweeps multirun/data_free_piles,
-multirun/data_free_strips, multirun/ablation_data_free_a|b, and the log_mixed strips in outputs/df_s{15,20,30}_logmix.
+multirun/data_free_strips, multirun/ablation_data_free_a|b, and the log_mixed strips in outputs/df_s{15,20,30}_logmix
+(all with the 8,000-point preset of before commit ab4cf8b), the two extra 15-degree strip runs
+outputs/df_s15_logmix_seed{1,2}, and the 16,000-point sweeps multirun/data_free_piles_16k, multirun/data_free_strips_16k.
 Usage (from the repository root): python -m benchmarks.collect_data_free
 """
 import json
@@ -29,5 +31,14 @@ for case, run in (("pseudo2d_15", "df_s15_logmix"), ("pseudo2d_20", "df_s20_logm
     m = json.loads(Path(f"outputs/{run}/metrics.json").read_text())
     rows.append({"job": "single", "experiment": "data_free", **m, "case": case,
                  "overrides": "data.time_distribution=log_mixed", "job_dir": f"outputs/{run}"})
-pd.concat([summary, pd.DataFrame(rows)], ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
-print("strips added")
+for seed in (1, 2):
+    run = f"df_s15_logmix_seed{seed}"
+    m = json.loads(Path(f"outputs/{run}/metrics.json").read_text())
+    rows.append({"job": "single", "experiment": "data_free", **m, "case": "pseudo2d_15", "seed": seed,
+                 "overrides": "data.time_distribution=log_mixed", "job_dir": f"outputs/{run}"})
+parts = [summary, pd.DataFrame(rows)]
+for sweep in ("multirun/data_free_piles_16k", "multirun/data_free_strips_16k"):
+    d = pd.read_csv(f"{sweep}/summary.csv"); d["job_dir"] = sweep + "/" + d["job"].astype(str)
+    d["overrides"] = "data.n_collocation=16000"; parts.append(d)
+pd.concat(parts, ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
+print("strips and 16,000-point sweeps added")

@@ -17,9 +17,9 @@ data:
   n_collocation: 16000
   # as many points in the first 10 ms as in each later factor-of-e span, matching model.time_warp = 0.01: without
   # data nothing else stops the network from jumping from the pile to a thin sheet within the first milliseconds
-  # (C4 mean IoU 3.5 % with the mixed times, 45 % with Beta(1, 3), 57-74 % with these; README). The strips, which
-  # flow for the whole window instead of collapsing and stopping, keep their volume better with half of the points
-  # uniform: data.time_distribution=log_mixed (V/V0 >= 0.95 on all three; README)
+  # (C4 mean IoU 3.5 % with the mixed times, 45 % with Beta(1, 3), 46-73 % over ten runs with these; README).
+  # The strips, which flow for the whole window instead of collapsing and stopping, keep their volume better with
+  # half of the points uniform: experiment=data_free_strip
   time_distribution: log
   log_time_scale: 0.01
 optim:
