@@ -1,9 +1,9 @@
 """Assemble benchmarks/results/data_free_seeds_c4.csv: C4 without deposit data (and with it) over repeated runs.
 
 Every run is `python train.py experiment=data_free seed=S [overrides] ...` with one torch thread, two side by side
-(README "2D without deposit data", "Run to run"): the same seed does not give the same run twice (training is
-chaotic: two runs of one seed part at the 6th digit of the loss by step 50 and end tens of IoU points apart), so
-each row is one draw. Runs made before metrics.json carried `holdout_loss` are scored from their checkpoint
+(README "2D without deposit data"). Training is chaotic in the round-off: a run is bit-reproducible, but the same
+seed before and after a mathematically identical code change (or on another thread count) ends several IoU points
+apart, so each row is one draw. Runs made before metrics.json carried `holdout_loss` are scored from their checkpoint
 (pipeline.score_run). Usage (from the repository root): python -m benchmarks.collect_seeds
 """
 import json
