@@ -32,6 +32,10 @@ RUNS = {
     # python train.py -m experiment=data_free seed=0,1 (and 2,3) hydra.sweep.dir=multirun/df_n16k_a (b): run as
     # data.n_collocation=16000 before it became the preset's value (ab4cf8b)
     "data_free (16,000 points, the preset since ab4cf8b)": [f"multirun/df_n16k_{part}/{j}" for part in "ab" for j in range(2)],
+    # python train.py -m experiment=data_free data.n_collocation=8000 model.time_warp=0.005 data.log_time_scale=0.005
+    # seed=0,1 (and 2,3) hydra.sweep.dir=multirun/df_warp5ms_a (b)
+    "data_free (8,000 points) time warp and log times 5 ms": [f"multirun/df_warp5ms_{part}/{j}" for part in "ab"
+                                                              for j in range(2)],
     # the 8,000-point preset with loss.depth_scale_chunks=16 (commit 1ab4e14, removed after these two runs)
     "data_free (8,000 points) loss.depth_scale_chunks=16 (removed)": ["multirun/df_depth_a/0", "multirun/df_depth_b/0"],
 }
