@@ -119,18 +119,15 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
     `n_sets` point sets drawn with a fixed seed: the same points for every seed of a configuration, so restarts can
     be ranked by how well they satisfy the physics without looking at the answer (report.py's selected.csv). On the
     2D piles it is dominated by the first ~20 ms (the collapse), so it says little about the late deposit."""
-    causal_eps, module.causal_eps = module.causal_eps, 0.0  # the plain mean, whatever stage training stopped in
     sums: dict[str, float] = {}
     device = next(module.parameters()).device  # Lightning moves the module back to the CPU when fit ends
-    try:
-        for k in range(n_sets):
-            points = datamodule.sample_holdout(seed + k, device)
-            with torch.enable_grad():  # the reverse derivative strategies differentiate the network
-                terms = module.loss_terms(points)
-            for name, value in terms.items():
-                sums[name] = sums.get(name, 0.0) + float(value.detach()) / n_sets
-    finally:
-        module.causal_eps = causal_eps
+    for k in range(n_sets):
+        points = datamodule.sample_holdout(seed + k, device)
+        with torch.enable_grad():  # the reverse derivative strategies differentiate the network
+            # the plain mean of the PDE residual, whatever stage training stopped in
+            terms = module.loss_terms(points, plain_mean=True)
+        for name, value in terms.items():
+            sums[name] = sums.get(name, 0.0) + float(value.detach()) / n_sets
     total = sum(module.weights[name] * value for name, value in sums.items())
     return {"holdout_loss": total, **{f"holdout_loss_{name}": value for name, value in sums.items()}}
 

@@ -15,7 +15,8 @@ sweep folder:
 - ``selected.csv`` (when seeds are swept and the jobs report ``holdout_loss``): per setting, the seed whose final
   network has the lowest training objective on the fixed held-out points (pipeline.holdout_loss: physics, boundary,
   volume and data terms, no reference), its metrics, the number of restarts and their summed training time (the
-  cost of the selected result). Restarts ranked by the physics alone: nothing in the choice looks at the answer.
+  cost of the selected result). Ranked by the physics alone, nothing in the choice looks at the answer; a ranking,
+  not a guarantee (on C4 without data it correlates weakly with the IoU: README).
 - ``figures/*.png``: ``sensitivity*.png`` (error mean +- std and wall time against each swept value, one row per
   swept key: the layout of the paper's Appendix A), ``rmse_vs_N.png`` (when ``data.obs_per_profile`` is swept: the
   minimum-data study), ``seed_spread.png`` and ``profiles_across_seeds.png`` (when seeds are swept: repeatability).

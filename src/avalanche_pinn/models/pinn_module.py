@@ -102,7 +102,7 @@ class PINNModule(L.LightningModule):
         """Sum over the scene's equations of the squared residual, at each point."""
         return sum(r.square() for r in self.residuals(coords).values())
 
-    def _pde_loss(self, coords: torch.Tensor) -> torch.Tensor:
+    def _pde_loss(self, coords: torch.Tensor, plain_mean: bool = False) -> torch.Tensor:
         pointwise_fn = self._pde_pointwise
         if self.compile:
             if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
@@ -111,7 +111,7 @@ class PINNModule(L.LightningModule):
         pointwise = pointwise_fn(coords)
         # Adam stage only: the weights move with every evaluation, and L-BFGS's line search needs one fixed objective
         # (with them it stalls at its first step)
-        if self.causal_eps <= 0 or self.global_step >= self.adam_steps:
+        if plain_mean or self.causal_eps <= 0 or self.global_step >= self.adam_steps:
             return pointwise.mean()
         # chunks equal in the time the layers see (the warped time when model.time_warp > 0: short chunks over the
         # fast early transient, where a wrong start must be caught)
@@ -120,12 +120,13 @@ class PINNModule(L.LightningModule):
                                                  self.causal_chunks, self.causal_eps)
         return loss
 
-    def loss_terms(self, points) -> dict[str, torch.Tensor]:
+    def loss_terms(self, points, plain_mean: bool = False) -> dict[str, torch.Tensor]:
+        """Each active loss term at `points`; plain_mean: the PDE term without causal weights (scoring)."""
         terms: dict[str, torch.Tensor] = {}
         active = self.active_terms(points)
         outputs = self.net.outputs
         if "pde" in active:
-            terms["pde"] = self._pde_loss(points.collocation)
+            terms["pde"] = self._pde_loss(points.collocation, plain_mean)
         if "ic" in active:
             out = self.net(points.ic)
             # h = h0 and the material at rest; a velocity output's target is 0

@@ -17,7 +17,7 @@ Basal friction, `friction_law`:
   momentum balance needs, F = g h - internal friction - ((hU)_t + div flux). Written as its natural-map residual
       R = F - P_r(F + (r / w_U) U),   P_r = projection onto the disc |.| <= r,
   it is zero exactly when either U = 0 and |F| <= r (held by friction: a resting deposit is an exact solution) or
-  F = r U / |U| (sliding); for |U| >> w_U it equals the regularized residual to O(w_U / |U|). (Momentum
+  F = r U / |U| (sliding); for |U| >> w_U |F| / r it equals the regularized residual. (Momentum
   residuals carry the sign of the regularized form: R_x = -(F_x - P_r(.)_x).)
 """
 from __future__ import annotations
