@@ -24,3 +24,5 @@ ic_focus_fraction: 0.0
 # volume constraint quadrature (used when loss.w_volume > 0): times per resample, midpoint grid nx x ny
 volume_times: 4
 volume_grid: [48, 32]
+# late stage (trainer.late_steps > 0): anchor points before its window, resampled with the collocation
+n_anchor: 4000
