@@ -95,3 +95,27 @@ def test_a_run_continues_with_a_late_stage_and_resumes_inside_it(tmp_path):
         assert resumed[key] == pytest.approx(whole[key], rel=1e-5), key
     on_disk = json.loads((tmp_path / "resumed" / "metrics.json").read_text())
     assert on_disk["status"] == "ok"
+
+
+def test_late_friction_law_is_used_in_the_late_stage_only_and_scoring_keeps_the_first(tmp_path):
+    from omegaconf import OmegaConf
+
+    from avalanche_pinn.pipeline import load_run
+
+    with pytest.raises(ConfigError, match="physics.late_friction_law='viscous'"):
+        validate(compose(["case=c4", "physics.late_friction_law=viscous"]))
+    cfg = compose([*LATE, "physics.late_friction_law=projection"])
+    metrics = train(cfg, tmp_path)
+    assert metrics["status"] == "ok"
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")
+    _, module, datamodule = load_run(tmp_path)
+    assert module.first_stage_constants.friction_law == "regularized"
+    assert module.late_constants.friction_law == "projection"
+    points = datamodule.sample_holdout(seed=5)
+    first = {k: float(v) for k, v in module.loss_terms(points).items()}
+    module.constants = module.late_constants  # as in the late stage
+    late = {k: float(v) for k, v in module.loss_terms(points).items()}
+    scored = {k: float(v) for k, v in module.loss_terms(points, plain_mean=True).items()}
+    assert late["pde"] != first["pde"]
+    assert scored == pytest.approx(first, rel=1e-6) and module.constants is module.late_constants

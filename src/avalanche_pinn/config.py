@@ -197,8 +197,11 @@ class PhysicsConfig:
     shear_smoothing: float = 1e-2
     compile: bool = False
     friction_law: str = "regularized"
+    late_friction_law: str | None = None
 
     def __post_init__(self):
+        _require(self.late_friction_law is None or self.late_friction_law in FRICTION_LAWS,
+                 f"physics.late_friction_law={self.late_friction_law!r}: expected null or one of {', '.join(FRICTION_LAWS)}")
         _require(self.friction_law in FRICTION_LAWS,
                  f"physics.friction_law={self.friction_law!r}: expected one of {', '.join(FRICTION_LAWS)}")
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")

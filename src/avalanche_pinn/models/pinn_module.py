@@ -8,6 +8,7 @@ continues in the right stage.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 
@@ -58,6 +59,11 @@ class PINNModule(L.LightningModule):
             self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
                                                     float(physics_cfg["shear_smoothing"]),
                                                     str(physics_cfg.get("friction_law", "regularized")))
+        self.first_stage_constants = self.constants
+        # the late stage may hold the deposit with another friction law (physics.late_friction_law; null: the same)
+        late_law = physics_cfg.get("late_friction_law")
+        self.late_constants = (dataclasses.replace(self.constants, friction_law=str(late_law))
+                               if late_law and scene.dimension == 2 else self.constants)
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume", "anchor")}
         # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
@@ -140,7 +146,14 @@ class PINNModule(L.LightningModule):
         return loss
 
     def loss_terms(self, points, plain_mean: bool = False) -> dict[str, torch.Tensor]:
-        """Each active loss term at `points`; plain_mean: the PDE term without causal weights (scoring)."""
+        """Each active loss term at `points`; plain_mean (scoring): the PDE term without causal weights and with the
+        first stage's physics, whatever stage training is in."""
+        if plain_mean and self.constants is not self.first_stage_constants:
+            active, self.constants = self.constants, self.first_stage_constants
+            try:
+                return self.loss_terms(points, plain_mean)
+            finally:
+                self.constants = active
         terms: dict[str, torch.Tensor] = {}
         active = self.active_terms(points)
         outputs = self.net.outputs
@@ -255,6 +268,7 @@ class PINNModule(L.LightningModule):
     def _enter_late_stage(self, dm, step: int, adam) -> None:
         """At the late stage's first step: freeze a copy of the network and switch the points; on a resumed run, only
         re-attach the frozen copy to the restored points."""
+        self.constants = self.late_constants
         if dm.late_start is not None and dm._late_target is not None:
             return
         fresh = not bool(self.teacher_ready)
