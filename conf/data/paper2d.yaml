@@ -24,5 +24,9 @@ ic_focus_fraction: 0.0
 # volume constraint quadrature (used when loss.w_volume > 0): times per resample, midpoint grid nx x ny
 volume_times: 4
 volume_grid: [48, 32]
+# volume times: uniform (stratified over the window) | log (stratified in log(1 + t / log_time_scale));
+# volume_grid_jitter: shift the grid by a random fraction of a cell at every resample
+volume_time_distribution: uniform
+volume_grid_jitter: false
 # late stage (trainer.late_steps > 0): anchor points before its window, resampled with the collocation
 n_anchor: 4000

@@ -74,10 +74,15 @@ class DataConfig:
     ic_focus_fraction: float = 0.0
     volume_times: int = 4
     volume_grid: tuple = (48, 32)
+    volume_time_distribution: str = "uniform"
+    volume_grid_jitter: bool = False
 
     def __post_init__(self):
         _number("data", "volume_times", self.volume_times, int)
         _require(self.volume_times >= 1, f"data.volume_times={self.volume_times} must be >= 1")
+        _require(self.volume_time_distribution in ("uniform", "log"),
+                 f"data.volume_time_distribution={self.volume_time_distribution!r}: expected uniform|log")
+        _require(isinstance(self.volume_grid_jitter, bool), f"data.volume_grid_jitter={self.volume_grid_jitter!r} must be true or false")
         _require(self.collocation_region in ("domain", "envelope", "kinematic"),
                  f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic")
         for k in ("envelope_fraction", "ic_focus_fraction"):
