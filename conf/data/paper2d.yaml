@@ -28,5 +28,3 @@ volume_grid: [48, 32]
 # volume_grid_jitter: shift the grid by a random fraction of a cell at every resample
 volume_time_distribution: uniform
 volume_grid_jitter: false
-# late stage (trainer.late_steps > 0): anchor points before its window, resampled with the collocation
-n_anchor: 4000

@@ -9,7 +9,3 @@ w_volume: 0.0
 # time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
 causal_eps: 0.0
 causal_chunks: 16
-# late stage (trainer.late_steps > 0): its window starts at late_start * t_max; w_anchor weighs the mean squared
-# deviation from the frozen network before it (outputs in their scene scales H0 and sqrt(g_z H0))
-late_start: 0.3
-w_anchor: 10.0

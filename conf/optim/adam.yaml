@@ -15,5 +15,3 @@ lbfgs_resample_every: 0
 grad_clip: 0.0
 # exponential moving average of the weights over the Adam stage, scored in validation and adopted at its end (0: off)
 ema_decay: 0.0
-# late stage (trainer.late_steps > 0): Adam at this constant rate
-late_lr: 1.0e-4

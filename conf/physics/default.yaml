@@ -10,9 +10,6 @@ shear_smoothing: 1.0e-2
 # 2D basal friction: regularized (u/|U| as above; a deposit at rest feels none, so it must creep to be held) |
 # projection (Coulomb's law as the residual F - P_r(F + r U / w): exact rest allowed; physics/sh2d.py)
 friction_law: regularized
-# the friction law of the late stage (trainer.late_steps > 0; null: friction_law). projection lets the deposit rest
-# exactly, where the regularized law must creep at ~velocity_smoothing to be held
-late_friction_law: null
 # torch.compile the PDE loss (forward only): faster steps after tens of seconds of compilation (measured per
 # device in benchmarks/results/derivatives.csv, row forward+compile), so worth it for long runs; off by default
 compile: false

@@ -2,9 +2,6 @@
 epochs: 20000
 # L-BFGS steps after the Adam epochs, in the same run (0: Adam only, the paper's 1D setting)
 lbfgs_steps: 0
-# Adam steps after the epochs that train only the late window (loss.late_start onward), the earlier times held to a
-# frozen copy of the network by an anchor term (0: off; README "2D without deposit data")
-late_steps: 0
 # wall-clock limit, Lightning's DD:HH:MM:SS (null: none); a run stopped by it still evaluates and writes outputs
 max_time: null
 accelerator: auto

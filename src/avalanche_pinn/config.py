@@ -61,7 +61,6 @@ class DataConfig:
     n_ic: int
     n_bc: int
     resample_every: int = 0
-    n_anchor: int = 4000
     time_distribution: str = "uniform"
     log_time_scale: float = 0.01
     beta_a: float = 1.0
@@ -93,7 +92,7 @@ class DataConfig:
         if self.obs_per_profile is not None:
             _number("data", "obs_per_profile", self.obs_per_profile, int)
             _require(self.obs_per_profile >= 1, f"data.obs_per_profile={self.obs_per_profile} must be >= 1 (or null)")
-        for k in ("n_collocation", "n_ic", "n_bc", "resample_every", "n_anchor"):
+        for k in ("n_collocation", "n_ic", "n_bc", "resample_every"):
             _number("data", k, getattr(self, k), int)
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.n_collocation >= 1, f"data.n_collocation={self.n_collocation} must be >= 1")
@@ -115,14 +114,11 @@ class LossConfig:
     w_volume: float = 0.0
     causal_eps: float = 0.0
     causal_chunks: int = 16
-    late_start: float = 0.3
-    w_anchor: float = 10.0
 
     def __post_init__(self):
         for f in dataclasses.fields(self):
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
-        _require(0 < self.late_start < 1, f"loss.late_start={self.late_start} must be in (0, 1) (a fraction of the window)")
         _number("loss", "causal_chunks", self.causal_chunks, int)
         _require(self.causal_chunks >= 1, f"loss.causal_chunks={self.causal_chunks} must be an integer >= 1")
 
@@ -139,7 +135,6 @@ class OptimConfig:
     lbfgs_resample_every: int = 0
     grad_clip: float = 0.0
     ema_decay: float = 0.0
-    late_lr: float = 1e-4
 
     def __post_init__(self):
         _number("optim", "lr", self.lr)
@@ -157,8 +152,6 @@ class OptimConfig:
         _require(0 <= self.ema_decay < 1, f"optim.ema_decay={self.ema_decay} must be in [0, 1)")
         _number("optim", "lbfgs_resample_every", self.lbfgs_resample_every, int)
         _require(self.lbfgs_resample_every >= 0, f"optim.lbfgs_resample_every={self.lbfgs_resample_every} must be >= 0")
-        _number("optim", "late_lr", self.late_lr)
-        _require(self.late_lr > 0, f"optim.late_lr={self.late_lr} must be > 0")
         _require(self.grad_clip >= 0, f"optim.grad_clip={self.grad_clip} must be >= 0")
 
 
@@ -166,7 +159,6 @@ class OptimConfig:
 class TrainerConfig:
     epochs: int
     lbfgs_steps: int = 0
-    late_steps: int = 0
     max_time: str | None = None
     accelerator: str = "auto"
     devices: Any = 1
@@ -183,8 +175,6 @@ class TrainerConfig:
             _require(getattr(self, k) >= 1, f"trainer.{k}={getattr(self, k)} must be >= 1")
         _number("trainer", "lbfgs_steps", self.lbfgs_steps, int)
         _require(self.lbfgs_steps >= 0, f"trainer.lbfgs_steps={self.lbfgs_steps} must be >= 0")
-        _number("trainer", "late_steps", self.late_steps, int)
-        _require(self.late_steps >= 0, f"trainer.late_steps={self.late_steps} must be >= 0")
         if self.max_time is not None:
             parts = str(self.max_time).split(":")
             _require(len(parts) == 4 and all(p.isdigit() for p in parts),
@@ -202,11 +192,8 @@ class PhysicsConfig:
     shear_smoothing: float = 1e-2
     compile: bool = False
     friction_law: str = "regularized"
-    late_friction_law: str | None = None
 
     def __post_init__(self):
-        _require(self.late_friction_law is None or self.late_friction_law in FRICTION_LAWS,
-                 f"physics.late_friction_law={self.late_friction_law!r}: expected null or one of {', '.join(FRICTION_LAWS)}")
         _require(self.friction_law in FRICTION_LAWS,
                  f"physics.friction_law={self.friction_law!r}: expected one of {', '.join(FRICTION_LAWS)}")
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")

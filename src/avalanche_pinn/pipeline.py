@@ -73,16 +73,14 @@ def load_init_weights(module: PINNModule, path: str) -> None:
     if not Path(path).is_file():
         raise ConfigError(f"init_from={path!r}: no such checkpoint file")
     state = torch.load(path, map_location="cpu", weights_only=False)["state_dict"]
-    # the late stage's frozen copy is this run's own, taken when its late stage starts
-    state = {k: v for k, v in state.items() if not k.startswith("teacher")}
-    own = {k: v for k, v in module.state_dict().items() if not k.startswith("teacher")}
+    own = module.state_dict()
     mismatched = [f"{k}: checkpoint {tuple(state[k].shape)} vs model {tuple(v.shape)}"
                   for k, v in own.items() if k in state and state[k].shape != v.shape]
     missing = [k for k in own if k not in state]
     if mismatched or missing:
         detail = "; ".join(mismatched[:3] + [f"missing {k}" for k in missing[:3]])
         raise ConfigError(f"init_from={path!r} does not fit this scene/architecture: {detail}")
-    module.load_state_dict(state, strict=False)
+    module.load_state_dict(state)
 
 
 def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_epoch: int = 1000) -> PointsDataModule:
@@ -105,7 +103,6 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
         datamodule.envelope_fraction = float(cfg.data.envelope_fraction)
         log.info("collocation envelope covers %.1f %% of space-time", 100 * datamodule.envelope.fraction())
     datamodule.ic_focus_fraction = float(cfg.data.ic_focus_fraction)
-    datamodule.n_anchor = int(cfg.data.get("n_anchor", 4000))
     if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0:
         datamodule.volume_times = int(cfg.data.volume_times)
         datamodule.volume_grid = tuple(int(n) for n in cfg.data.volume_grid)
@@ -146,9 +143,7 @@ def load_run(run_dir: str | Path) -> tuple[DictConfig, PINNModule, PointsDataMod
     reference = load_or_compute(scene, cfg.reference) if scene.dimension == 2 else None
     observations, _ = _observations(scene, cfg, reference)
     datamodule = build_datamodule(cfg, scene, reference, observations)
-    late_steps = int(cfg.trainer.get("late_steps", 0))
-    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, int(cfg.trainer.epochs) + late_steps,
-                        late_steps=late_steps)
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, int(cfg.trainer.epochs))
     module.load_state_dict(torch.load(run_dir / "checkpoints" / "last.ckpt", map_location="cpu",
                                       weights_only=False)["state_dict"])
     if scene.dimension == 2:
@@ -199,13 +194,11 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     run_dir.mkdir(parents=True, exist_ok=True)
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
 
-    late_steps = int(cfg.trainer.get("late_steps", 0))  # Adam steps after the epochs (PINNModule: late stage)
-    adam_steps = int(cfg.trainer.epochs) + late_steps
+    adam_steps = int(cfg.trainer.epochs)
     total_steps = adam_steps + int(cfg.trainer.lbfgs_steps)
     datamodule = build_datamodule(cfg, scene, reference, observations, steps_per_epoch=min(total_steps, 1000))
     evaluator = Evaluator1D(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt)) if scene.dimension == 1 else Evaluator2D(scene, reference)
-    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps, evaluator=evaluator,
-                        late_steps=late_steps)
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps, evaluator=evaluator)
     module.log_every = int(cfg.trainer.log_every)
     if cfg.get("init_from"):
         load_init_weights(module, str(cfg.init_from))

@@ -24,8 +24,6 @@ class PointSets:
     data: torch.Tensor | None = None  # (N_obs, d+1)
     data_h: torch.Tensor | None = None
     volume: torch.Tensor | None = None  # (n_times, n_cells, d+1): midpoint-quadrature grids at a few times
-    anchor: torch.Tensor | None = None  # late stage: (N_a, d+1) points before the late window ...
-    anchor_target: torch.Tensor | None = None  # ... and the frozen early network's outputs there
 
 
 class _Steps(torch.utils.data.Dataset):
@@ -80,11 +78,6 @@ class PointsDataModule(L.LightningDataModule):
         # shift the quadrature grid by a random fraction of a cell at each resample (the same for every time), so
         # the network cannot meet the volume between fixed nodes
         self.volume_grid_jitter = False
-        # late stage (enter_late_stage): collocation only in [late_start, t_max], anchor points before it
-        self.late_start: float | None = None
-        self.n_anchor = 0
-        self._late_inside = None  # callable(coords) -> bool mask: where the frozen network has material
-        self._late_target = None  # callable(coords) -> the frozen network's outputs
 
     # -- sampling -------------------------------------------------------------------------------------------
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
@@ -141,8 +134,6 @@ class PointsDataModule(L.LightningDataModule):
         return coords
 
     def sample_collocation(self) -> torch.Tensor:
-        if self.late_start is not None:
-            return self._sample_late(self.n_collocation, self.late_start, self.scene.t_max)
         n_inside = int(round(self.envelope_fraction * self.n_collocation))
         spread = torch.stack([*self._space(self.n_collocation - n_inside), self._times(self.n_collocation - n_inside)], dim=1)
         if not n_inside:
@@ -156,41 +147,6 @@ class PointsDataModule(L.LightningDataModule):
             kept.append(cand)
             count += len(cand)
         return torch.cat([spread, torch.cat(kept)[:n_inside]])
-
-    def _sample_late(self, n: int, t_lo: float, t_hi: float) -> torch.Tensor:
-        """n points with t uniform in [t_lo, t_hi]: a share envelope_fraction (2D with an envelope) where the frozen
-        early network has material, the rest uniform over the domain."""
-        def draw(m: int) -> torch.Tensor:
-            return torch.stack([*self._space(m), self._uniform(m, t_lo, t_hi)], dim=1)
-
-        n_inside = int(round(self.envelope_fraction * n)) if self._late_inside is not None else 0
-        kept, count = [], 0
-        for _ in range(20):  # a network with almost no material (a short or failed first stage): the rest uniform
-            if count >= n_inside:
-                break
-            cand = draw(4 * n_inside)
-            cand = cand[self._late_inside(cand)]
-            kept.append(cand)
-            count += len(cand)
-        inside = torch.cat(kept)[:n_inside] if kept else draw(0)
-        return torch.cat([draw(n - len(inside)), inside])
-
-    def enter_late_stage(self, start: float, n_anchor: int, inside=None, target=None, resample: bool = True) -> None:
-        """From now on collocation covers only t in [start, t_max], and `n_anchor` points in [0, start] carry the
-        frozen early network's outputs (`target`) as an anchor; `inside` says where that network has material.
-        resample=False (a resumed run): keep the restored points, only re-attach the callables."""
-        self.late_start = float(start)
-        self.n_anchor = int(n_anchor)
-        self._late_inside, self._late_target = inside, target
-        if resample:
-            self.points.collocation = self.sample_collocation()
-            self._sample_anchor()
-
-    def _sample_anchor(self) -> None:
-        anchor = self._sample_late(self.n_anchor, 0.0, self.late_start)
-        self.points.anchor = anchor
-        with torch.no_grad():
-            self.points.anchor_target = self._late_target(anchor).detach()
 
     @property
     def volume_cell_area(self) -> float:
@@ -265,8 +221,7 @@ class PointsDataModule(L.LightningDataModule):
         """A full point set drawn as in training but from its own CPU generator seeded with `seed` (so the same points
         on every device), moved to `device` (default: the training device). The training generator, and so the
         training run's point sequence, is left untouched."""
-        saved = (self.generator, self.device, self.envelope, self.late_start)
-        self.late_start = None  # the whole window, as in the first stage, whatever stage training ended in
+        saved = (self.generator, self.device, self.envelope)
         self.generator = torch.Generator(device="cpu")
         self.generator.manual_seed(seed)
         self.device = torch.device("cpu")
@@ -275,7 +230,7 @@ class PointsDataModule(L.LightningDataModule):
         try:
             points = self._sample_all()
         finally:
-            self.generator, self.device, self.envelope, self.late_start = saved
+            self.generator, self.device, self.envelope = saved
         target = torch.device(device) if device is not None else self.device
         return PointSets(*(None if p is None else p.to(target) for p in vars(points).values()))
 
@@ -317,8 +272,6 @@ class PointsDataModule(L.LightningDataModule):
         self.points.collocation = self.sample_collocation()
         if self.points.volume is not None:
             self.points.volume = self.sample_volume_points()
-        if self.late_start is not None:
-            self._sample_anchor()
         self.resample_count += 1
 
     def train_dataloader(self) -> DataLoader:
@@ -333,7 +286,6 @@ class PointsDataModule(L.LightningDataModule):
             "generator_device": str(self.device),
             "points": {k: (None if v is None else v.cpu()) for k, v in vars(self.points).items()} if self.points else None,
             "resample_count": self.resample_count,
-            "late_start": self.late_start,
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -342,6 +294,5 @@ class PointsDataModule(L.LightningDataModule):
         if state.get("generator") is not None and state.get("generator_device", "cpu") == "cpu":
             self.generator.set_state(state["generator"])
         self.resample_count = int(state.get("resample_count", 0))
-        self.late_start = state.get("late_start")
         if state.get("points") is not None:
             self.points = PointSets(**state["points"])

@@ -7,8 +7,6 @@ continues in the right stage.
 """
 from __future__ import annotations
 
-import copy
-import dataclasses
 import math
 import time
 
@@ -28,7 +26,7 @@ class NonFiniteLossError(RuntimeError):
 
 class PINNModule(L.LightningModule):
     def __init__(self, scene, model_cfg: dict, physics_cfg: dict, loss_cfg: dict, optim_cfg: dict,
-                 adam_steps: int, evaluator=None, late_steps: int = 0) -> None:
+                 adam_steps: int, evaluator=None) -> None:
         super().__init__()
         self.automatic_optimization = False
         self.scene = scene
@@ -59,12 +57,7 @@ class PINNModule(L.LightningModule):
             self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
                                                     float(physics_cfg["shear_smoothing"]),
                                                     str(physics_cfg.get("friction_law", "regularized")))
-        self.first_stage_constants = self.constants
-        # the late stage may hold the deposit with another friction law (physics.late_friction_law; null: the same)
-        late_law = physics_cfg.get("late_friction_law")
-        self.late_constants = (dataclasses.replace(self.constants, friction_law=str(late_law))
-                               if late_law and scene.dimension == 2 else self.constants)
-        self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume", "anchor")}
+        self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
         # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
         self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
@@ -79,24 +72,6 @@ class PINNModule(L.LightningModule):
         self.ema = (torch.optim.swa_utils.AveragedModel(
             self.net, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(decay)) if decay > 0 else None)
         self.adam_steps = int(adam_steps)
-        # The late stage: the last `late_steps` Adam steps train the PDE only for t >= late_start * t_max, while an
-        # anchor holds the earlier times to a frozen copy of the network taken when the stage starts. Over the
-        # whole window the collapse's residual (~3 in the first 20 ms) drowns that of a creeping deposit (~1e-3),
-        # so the deposit never stops; here nothing else competes with it (README "2D without deposit data").
-        self.late_steps = int(late_steps)
-        self.late_start_step = self.adam_steps - self.late_steps
-        self.late_start = float(loss_cfg.get("late_start", 0.3)) * float(scene.upper[-1])
-        self.late_lr = float(self.optim_cfg.get("late_lr", 1e-4))
-        self.teacher = None
-        if self.late_steps:
-            self.teacher = copy.deepcopy(self.net).requires_grad_(False)  # a submodule: in every checkpoint
-            self.register_buffer("teacher_ready", torch.tensor(False))
-            if scene.dimension == 2:
-                velocity = math.sqrt(scene.g_z * scene.H0)
-                scale = [scene.H0 if name == "h" else velocity for name in self.net.outputs]
-            else:
-                scale = [1.0] * len(self.net.outputs)
-            self.register_buffer("anchor_scale", torch.tensor(scale), persistent=False)
         self.evaluator = evaluator  # callable(net) -> dict of validation scalars (exact/reference error)
         self.history: list[dict] = []  # loss terms every log_every steps (also written to loss_history.csv)
         self.log_every = 50
@@ -109,7 +84,7 @@ class PINNModule(L.LightningModule):
     # -- loss -----------------------------------------------------------------------------------------------
     def active_terms(self, points) -> list[str]:
         present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None, "data": points.data is not None,
-                   "volume": points.volume is not None, "anchor": points.anchor is not None}
+                   "volume": points.volume is not None}
         return [k for k, w in self.weights.items() if w > 0 and present[k]]
 
     def residuals(self, coords: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -136,7 +111,7 @@ class PINNModule(L.LightningModule):
         pointwise = pointwise_fn(coords)
         # Adam stage only: the weights move with every evaluation, and L-BFGS's line search needs one fixed objective
         # (with them it stalls at its first step)
-        if plain_mean or self.causal_eps <= 0 or self.global_step >= self.late_start_step:
+        if plain_mean or self.causal_eps <= 0 or self.global_step >= self.adam_steps:
             return pointwise.mean()
         # chunks equal in the time the layers see (the warped time when model.time_warp > 0: short chunks over the
         # fast early transient, where a wrong start must be caught)
@@ -146,14 +121,7 @@ class PINNModule(L.LightningModule):
         return loss
 
     def loss_terms(self, points, plain_mean: bool = False) -> dict[str, torch.Tensor]:
-        """Each active loss term at `points`; plain_mean (scoring): the PDE term without causal weights and with the
-        first stage's physics, whatever stage training is in."""
-        if plain_mean and self.constants is not self.first_stage_constants:
-            active, self.constants = self.constants, self.first_stage_constants
-            try:
-                return self.loss_terms(points, plain_mean)
-            finally:
-                self.constants = active
+        """Each active loss term at `points`; plain_mean: the PDE term without causal weights (scoring)."""
         terms: dict[str, torch.Tensor] = {}
         active = self.active_terms(points)
         outputs = self.net.outputs
@@ -180,10 +148,6 @@ class PINNModule(L.LightningModule):
                 raise RuntimeError("the volume term needs volume_cell_area (set at fit start, or by pipeline.load_run)")
             volume = h.sum(dim=1) * self.volume_cell_area
             terms["volume"] = ((volume - self.initial_volume) / self.initial_volume).square().mean()
-        if "anchor" in active:
-            # the late stage: the early times stay those of the frozen network (outputs in their scene scales)
-            deviation = (self.net(points.anchor) - points.anchor_target) / self.anchor_scale
-            terms["anchor"] = deviation.square().mean(dim=0).sum()
         return terms
 
     def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
@@ -213,8 +177,6 @@ class PINNModule(L.LightningModule):
         adam, lbfgs = self.optimizers()
         step = self.global_step
         if step < self.adam_steps:
-            if step >= self.late_start_step:
-                self._enter_late_stage(dm, step, adam)
             if dm.maybe_resample(step):
                 if self.logger is not None:
                     self.logger.log_metrics({"train/resample_count": float(dm.resample_count)}, step=step)
@@ -229,10 +191,10 @@ class PINNModule(L.LightningModule):
             adam.step()
             if self.ema is not None:
                 self.ema.update_parameters(self.net)
-                if step == self.adam_steps - 1 or (self.late_steps and step == self.late_start_step - 1):
+                if step == self.adam_steps - 1:
                     self._adopt_average()
             scheduler = self.lr_schedulers()
-            if scheduler is not None and step < self.late_start_step:  # the late stage keeps optim.late_lr
+            if scheduler is not None:
                 if isinstance(scheduler, torch.optim.lr_scheduler.ReduceLROnPlateau):
                     scheduler.step(loss.detach())
                 else:
@@ -264,37 +226,6 @@ class PINNModule(L.LightningModule):
         if step % self.log_every == 0 or step == self.adam_steps - 1:
             self._record(step, stage, loss, terms, adam)
         return None
-
-    def _enter_late_stage(self, dm, step: int, adam) -> None:
-        """At the late stage's first step: freeze a copy of the network and switch the points; on a resumed run, only
-        re-attach the frozen copy to the restored points."""
-        self.constants = self.late_constants
-        if dm.late_start is not None and dm._late_target is not None:
-            return
-        fresh = not bool(self.teacher_ready)
-        if fresh:
-            with torch.no_grad():
-                for mine, frozen in zip(self.net.state_dict().values(), self.teacher.state_dict().values()):
-                    frozen.copy_(mine)
-            self.teacher_ready.fill_(True)
-            for group in adam.param_groups:
-                group["lr"] = self.late_lr
-        teacher = self.teacher
-        inside = None
-        if self.scene.dimension == 2:
-            k = self.net.outputs.index("h")
-            # where the frozen network has material: a quarter of the wet threshold, above its dry film
-            threshold = 0.25 * self.scene.wet_threshold
-
-            def inside(coords):
-                with torch.no_grad():
-                    return teacher(coords)[:, k] > threshold
-
-        def target(coords):
-            with torch.no_grad():
-                return teacher(coords)
-
-        dm.enter_late_stage(self.late_start, dm.n_anchor, inside, target, resample=fresh or dm.late_start is None)
 
     def _adopt_average(self) -> None:
         """The network takes the averaged weights (end of the Adam stage)."""
@@ -361,7 +292,7 @@ class PINNModule(L.LightningModule):
         if cfg.get("scheduler", "none") == "exponential":
             # smooth decay to lr * final_lr_factor at the end of the Adam stage (resampling makes the loss too noisy
             # for a plateau detector on short budgets)
-            gamma = float(cfg["final_lr_factor"]) ** (1.0 / max(1, self.late_start_step))  # the late stage keeps late_lr
+            gamma = float(cfg["final_lr_factor"]) ** (1.0 / max(1, self.adam_steps))
             return optimizers, [{"scheduler": torch.optim.lr_scheduler.ExponentialLR(adam, gamma), "interval": "step"}]
         return optimizers
 
@@ -373,12 +304,6 @@ class PINNModule(L.LightningModule):
         checkpoint["outputs"] = list(self.net.outputs)
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
-        state = checkpoint["state_dict"]
-        if self.teacher is not None and not any(k.startswith("teacher.") for k in state):
-            # a run without a late stage, continued with one (ckpt_path=... trainer.late_steps=N): the frozen copy is
-            # taken when the stage starts; until then it mirrors the network
-            state.update({"teacher." + k[len("net."):]: v.clone() for k, v in state.items() if k.startswith("net.")})
-            state["teacher_ready"] = torch.tensor(False)
         self.history = list(checkpoint.get("loss_history", []))
         self.val_history = list(checkpoint.get("val_history", []))
         self._train_clock = float(checkpoint.get("train_clock", 0.0))
