@@ -135,3 +135,30 @@ def test_log_mixed_times_are_half_uniform_half_log():
     # P(t > t_max / 2): 1/2 for the uniform half, 1 - log(1 + 50) / log(1 + 100) for the log half
     p_log = 1 - math.log1p(0.5 * scene.t_max / 0.04) / math.log1p(scene.t_max / 0.04)
     assert float((t > scene.t_max / 2).float().mean()) == pytest.approx((0.5 + p_log) / 2, abs=0.01)
+
+
+def test_residual_resampling_concentrates_where_the_residual_is_large():
+    """RAD: keep candidates with probability r^k / mean + c. With r = 1 on x > 4 and 0 elsewhere (x over [-8, 10]),
+    c = 0 puts every point there; c = 1 adds back a plain half; the draw is seeded and the first set is plain."""
+    residual = lambda c: (c[:, 0] > 4.0).float()
+    shares = {}
+    for c in (0.0, 1.0):
+        scene, dm = make(seed=2)
+        dm.residual_pool, dm.residual_k, dm.residual_c, dm.residual_fn = 4, 1.0, c, residual
+        assert float((dm.points.collocation[:, 0] > 4).float().mean()) < 0.5  # the first set: plain uniform
+        dm.resample()
+        pts = dm.points.collocation
+        assert pts.shape == (500, 2) and pts[:, 1].min() >= 0 and pts[:, 1].max() <= scene.t_max
+        shares[c] = float((pts[:, 0] > 4).float().mean())
+        _, again = make(seed=2)
+        again.residual_pool, again.residual_k, again.residual_c, again.residual_fn = 4, 1.0, c, residual
+        again.resample()
+        torch.testing.assert_close(again.points.collocation, pts)  # seeded
+    assert shares[0.0] == 1.0
+    # expected share with c = 1: (1/3 * (3 + 1)) / (1/3 * 3 + 1) = 2/3 of the weight on the right third
+    assert abs(shares[1.0] - 2 / 3) < 0.08
+    # a non-finite residual falls back to the plain distribution instead of failing
+    _, dm = make(seed=2)
+    dm.residual_pool, dm.residual_fn = 4, lambda c: torch.full((len(c),), float("nan"))
+    dm.resample()
+    assert torch.isfinite(dm.points.collocation).all()

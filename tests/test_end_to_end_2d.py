@@ -147,3 +147,10 @@ def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path):
     module.causal_eps = 0.1
     assert holdout_loss(module, datamodule)["holdout_loss"] == pytest.approx(metrics["holdout_loss"], rel=1e-5)
     assert module.causal_eps == 0.1
+
+
+def test_tiny_data_free_run_with_residual_resampling(tmp_path):
+    overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))],
+                 "trainer.lbfgs_steps=0", "data.resample_every=5", "data.residual_pool=2"]
+    metrics = train(compose(overrides), tmp_path)
+    assert metrics["status"] == "ok" and np.isfinite(metrics["iou_mean"])

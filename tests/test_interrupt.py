@@ -30,8 +30,10 @@ def wait_for_checkpoint(run_dir, proc, timeout=120):
     raise AssertionError("no checkpoint appeared")
 
 
-# the last case: with the weight average on (optim.ema_decay), which the checkpoint must carry
-@pytest.mark.parametrize("sig, extra", [(signal.SIGINT, ()), (signal.SIGKILL, ()), (signal.SIGKILL, ("optim.ema_decay=0.9",))])
+# the last cases: with the weight average on (optim.ema_decay), which the checkpoint must carry, and with
+# residual-based resampling (its draws depend on the restored network and generator)
+@pytest.mark.parametrize("sig, extra", [(signal.SIGINT, ()), (signal.SIGKILL, ()), (signal.SIGKILL, ("optim.ema_decay=0.9",)),
+                                        (signal.SIGKILL, ("data.residual_pool=3",))])
 def test_interrupted_run_resumes_to_the_same_metrics(tmp_path, sig, extra):
     run_dir = tmp_path / "run"
     proc = start(run_dir, extra)

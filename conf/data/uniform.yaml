@@ -26,3 +26,8 @@ volume_grid: [48, 32]
 # volume_grid_jitter: shift the grid by a random fraction of a cell at every resample
 volume_time_distribution: uniform
 volume_grid_jitter: false
+# residual-based adaptive resampling (RAD, Wu et al. 2023): at each resample draw residual_pool candidates per point and
+# keep n_collocation with probability r^residual_k / mean + residual_c (r: squared PDE residual); 0: off
+residual_pool: 0
+residual_k: 1.0
+residual_c: 1.0

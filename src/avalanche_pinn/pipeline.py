@@ -103,6 +103,9 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
         datamodule.envelope_fraction = float(cfg.data.envelope_fraction)
         log.info("collocation envelope covers %.1f %% of space-time", 100 * datamodule.envelope.fraction())
     datamodule.ic_focus_fraction = float(cfg.data.ic_focus_fraction)
+    datamodule.residual_pool = int(cfg.data.get("residual_pool", 0))
+    datamodule.residual_k = float(cfg.data.get("residual_k", 1.0))
+    datamodule.residual_c = float(cfg.data.get("residual_c", 1.0))
     if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0:
         datamodule.volume_times = int(cfg.data.volume_times)
         datamodule.volume_grid = tuple(int(n) for n in cfg.data.volume_grid)

@@ -78,6 +78,13 @@ class PointsDataModule(L.LightningDataModule):
         # shift the quadrature grid by a random fraction of a cell at each resample (the same for every time), so
         # the network cannot meet the volume between fixed nodes
         self.volume_grid_jitter = False
+        # residual-based adaptive resampling (Wu et al. 2023, "RAD"): > 0 draws residual_pool candidates per point from
+        # the distribution above and keeps n_collocation of them with probability r^k / mean(r^k) + c, r the squared
+        # PDE residual of the current network (residual_fn, attached by the module); the first set is drawn plainly
+        self.residual_pool = 0
+        self.residual_k = 1.0
+        self.residual_c = 1.0
+        self.residual_fn = None
 
     # -- sampling -------------------------------------------------------------------------------------------
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
@@ -269,10 +276,32 @@ class PointsDataModule(L.LightningDataModule):
 
     def resample(self) -> None:
         """Fresh collocation (and volume-quadrature) points from the seeded generator."""
-        self.points.collocation = self.sample_collocation()
+        if self.residual_pool and self.residual_fn is not None:
+            self.points.collocation = self.sample_by_residual()
+        else:
+            self.points.collocation = self.sample_collocation()
         if self.points.volume is not None:
             self.points.volume = self.sample_volume_points()
         self.resample_count += 1
+
+    def sample_by_residual(self, chunk: int = 16384) -> torch.Tensor:
+        """n_collocation points out of residual_pool * n_collocation candidates, with probability proportional to
+        r^k / mean(r^k) + c (r: squared residual at the candidate)."""
+        n = self.n_collocation
+        saved = self.n_collocation
+        self.n_collocation = self.residual_pool * n
+        try:
+            candidates = self.sample_collocation()
+        finally:
+            self.n_collocation = saved
+        scores = torch.cat([self.residual_fn(part).detach().reshape(-1) for part in candidates.split(chunk)])
+        scores = scores.clamp_min(0.0).pow(self.residual_k)
+        mean = scores.mean()
+        weights = (scores / mean if mean > 0 else torch.zeros_like(scores)) + self.residual_c
+        if not torch.isfinite(weights).all() or float(weights.sum()) <= 0:
+            weights = torch.ones_like(scores)  # a non-finite residual: fall back to the plain distribution
+        keep = torch.multinomial(weights, n, replacement=False, generator=self.generator)
+        return candidates[keep]
 
     def train_dataloader(self) -> DataLoader:
         return DataLoader(_Steps(self.steps_per_epoch), batch_size=None, shuffle=False)

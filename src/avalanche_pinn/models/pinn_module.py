@@ -162,6 +162,13 @@ class PINNModule(L.LightningModule):
         self.trainer.datamodule.to_device(self.device)
         if self.scene.dimension == 2:  # the volume term's quadrature weight
             self.volume_cell_area = self.trainer.datamodule.volume_cell_area
+        if self.trainer.datamodule.residual_pool:  # residual-based resampling scores candidates with this network
+            def squared_residual(coords: torch.Tensor) -> torch.Tensor:
+                # forward tangents need no autograd graph; the reverse strategies differentiate the network
+                with torch.no_grad() if self.strategy == "forward" else torch.enable_grad():
+                    return self._pde_pointwise(coords).detach()
+
+            self.trainer.datamodule.residual_fn = squared_residual
 
     def on_train_batch_start(self, batch, batch_idx) -> None:
         if self._clock_start is None:
