@@ -86,31 +86,6 @@ def test_volume_quadrature_times_cover_the_whole_window_one_per_slice():
     assert dm.volume_cell_area * 24 == pytest.approx((scene.x_max - scene.x_min) * (scene.y_max - scene.y_min))
 
 
-def test_log_volume_times_are_stratified_in_log_time_and_the_jittered_grid_moves():
-    import math
-
-    from avalanche_pinn.scenes import build_scene
-    from conftest import compose
-
-    scene = build_scene(compose(["case=c4"]).case)
-    dm = PointsDataModule(scene, 200, 0, 0, seed=3, volume_times=4, volume_grid=(6, 4), log_time_scale=0.01)
-    dm.volume_time_distribution, dm.volume_grid_jitter = "log", True
-    dm.setup("fit")
-    grids = []
-    for _ in range(3):
-        times = dm.points.volume[:, 0, 2]
-        warped = torch.log1p(times / 0.01) / math.log1p(scene.t_max / 0.01)
-        assert torch.floor(4 * warped).tolist() == [0.0, 1.0, 2.0, 3.0]  # one per slice of log time
-        assert float(times[0]) < 0.0214  # the first slice ends at 0.01 * ((1 + t_max / 0.01) ** (1 / 4) - 1)
-        space = dm.points.volume[0, :, :2]
-        cell = torch.tensor([(scene.x_max - scene.x_min) / 6, (scene.y_max - scene.y_min) / 4])
-        offset = (space[0] - torch.tensor([scene.x_min, scene.y_min])) / cell
-        assert bool(((offset >= 0) & (offset < 1)).all())  # still one node per cell: the same quadrature weight
-        grids.append(space[0].clone())
-        dm.resample()
-    assert not torch.equal(grids[0], grids[1]) and not torch.equal(grids[1], grids[2])
-
-
 def test_mixed_times_are_half_uniform_half_beta():
     scene, dm = make(time_distribution="mixed", beta_a=1.0, beta_b=3.0)
     t = dm._times(40000) / scene.t_max

@@ -24,10 +24,6 @@ ic_focus_fraction: 0.0
 # volume constraint quadrature (used when loss.w_volume > 0): times per resample, midpoint grid nx x ny
 volume_times: 4
 volume_grid: [48, 32]
-# volume times: uniform (stratified over the window) | log (stratified in log(1 + t / log_time_scale));
-# volume_grid_jitter: shift the grid by a random fraction of a cell at every resample
-volume_time_distribution: uniform
-volume_grid_jitter: false
 # residual-based adaptive resampling (RAD, Wu et al. 2023): at each resample draw residual_pool candidates per point and
 # keep n_collocation with probability r^residual_k / mean + residual_c (r: squared PDE residual); 0: off
 residual_pool: 0

@@ -73,8 +73,6 @@ class DataConfig:
     ic_focus_fraction: float = 0.0
     volume_times: int = 4
     volume_grid: tuple = (48, 32)
-    volume_time_distribution: str = "uniform"
-    volume_grid_jitter: bool = False
     residual_pool: int = 0
     residual_k: float = 1.0
     residual_c: float = 1.0
@@ -82,15 +80,12 @@ class DataConfig:
     def __post_init__(self):
         _number("data", "volume_times", self.volume_times, int)
         _require(self.volume_times >= 1, f"data.volume_times={self.volume_times} must be >= 1")
-        _require(self.volume_time_distribution in ("uniform", "log"),
-                 f"data.volume_time_distribution={self.volume_time_distribution!r}: expected uniform|log")
         _number("data", "residual_pool", self.residual_pool, int)
         _require(self.residual_pool >= 0, f"data.residual_pool={self.residual_pool} must be >= 0 (0: off)")
         for k in ("residual_k", "residual_c"):
             _number("data", k, getattr(self, k))
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.residual_k > 0 or self.residual_c > 0, "data.residual_k and data.residual_c cannot both be 0")
-        _require(isinstance(self.volume_grid_jitter, bool), f"data.volume_grid_jitter={self.volume_grid_jitter!r} must be true or false")
         _require(self.collocation_region in ("domain", "envelope", "kinematic"),
                  f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic")
         for k in ("envelope_fraction", "ic_focus_fraction"):

@@ -109,8 +109,6 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
     if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0:
         datamodule.volume_times = int(cfg.data.volume_times)
         datamodule.volume_grid = tuple(int(n) for n in cfg.data.volume_grid)
-        datamodule.volume_time_distribution = str(cfg.data.get("volume_time_distribution", "uniform"))
-        datamodule.volume_grid_jitter = bool(cfg.data.get("volume_grid_jitter", False))
     return datamodule
 
 

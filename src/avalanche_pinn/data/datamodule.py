@@ -72,12 +72,6 @@ class PointsDataModule(L.LightningDataModule):
         # 2D global volume constraint: cell centres of a volume_grid quadrature at volume_times sampled times
         self.volume_times = volume_times
         self.volume_grid = tuple(volume_grid)
-        # volume times stratified uniformly over the window, or in log(1 + t / log_time_scale) (as the 'log'
-        # collocation times: one of four slices then falls in the first ~20 ms, where the collapse happens)
-        self.volume_time_distribution = "uniform"
-        # shift the quadrature grid by a random fraction of a cell at each resample (the same for every time), so
-        # the network cannot meet the volume between fixed nodes
-        self.volume_grid_jitter = False
         # residual-based adaptive resampling (Wu et al. 2023, "RAD"): > 0 draws residual_pool candidates per point from
         # the distribution above and keeps n_collocation of them with probability r^k / mean(r^k) + c, r the squared
         # PDE residual of the current network (residual_fn, attached by the module); the first set is drawn plainly
@@ -165,20 +159,14 @@ class PointsDataModule(L.LightningDataModule):
             return None
         sc = self.scene
         nx, ny = self.volume_grid
-        offset = (torch.rand(2, generator=self.generator, device=self.device) if self.volume_grid_jitter
-                  else torch.full((2,), 0.5, device=self.device))
-        xs = sc.x_min + (torch.arange(nx, device=self.device) + offset[0]) * (sc.x_max - sc.x_min) / nx
-        ys = sc.y_min + (torch.arange(ny, device=self.device) + offset[1]) * (sc.y_max - sc.y_min) / ny
+        xs = sc.x_min + (torch.arange(nx, device=self.device) + 0.5) * (sc.x_max - sc.x_min) / nx
+        ys = sc.y_min + (torch.arange(ny, device=self.device) + 0.5) * (sc.y_max - sc.y_min) / ny
         xx, yy = torch.meshgrid(xs, ys, indexing="ij")
         # stratified over the whole window (one time per equal slice): the volume must hold at late times too, which
         # the collocation's early-weighted Beta(1, 3) would rarely sample
         n = self.volume_times
         slices = torch.arange(n, device=self.device) + torch.rand(n, generator=self.generator, device=self.device)
-        if self.volume_time_distribution == "log":
-            t_c = self.log_time_scale
-            times = t_c * torch.expm1(slices / n * math.log1p(sc.t_max / t_c))
-        else:
-            times = slices * (sc.t_max / n)
+        times = slices * (sc.t_max / n)
         grid = torch.stack([xx.ravel(), yy.ravel()], dim=1)
         return torch.cat([grid.expand(self.volume_times, -1, -1),
                           times[:, None, None].expand(-1, grid.shape[0], 1)], dim=2)
