@@ -15,6 +15,8 @@ import torch
 from omegaconf import OmegaConf
 
 from avalanche_pinn.pipeline import HOLDOUT_SEED, HOLDOUT_SETS, load_run, score_run
+from avalanche_pinn.reference.api import load_or_compute
+from avalanche_pinn.scenes import build_scene
 
 # time bands (s) of the held-out PDE residual: the collapse against the late deposit
 BANDS = ((0.0, 0.02), (0.02, 0.1), (0.1, 0.3), (0.3, 1.0))
@@ -38,6 +40,14 @@ RUNS = {
                                                               for j in range(2)],
     # the 8,000-point preset with loss.depth_scale_chunks=16 (commit 1ab4e14, removed after these two runs)
     "data_free (8,000 points) loss.depth_scale_chunks=16 (removed)": ["multirun/df_depth_a/0", "multirun/df_depth_b/0"],
+    # the 16,000-point preset, seeds 0-3, two at a time: `python train.py experiment=data_free seed=S <overrides>
+    # hydra.run.dir=outputs/s1_<name>/seedS`
+    "data_free data.residual_pool=4 (residual-based resampling)": [f"outputs/s1_rad/seed{s}" for s in range(4)],
+    "data_free data.volume_time_distribution=log data.volume_grid_jitter=true (commit 2888f24, removed)":
+        [f"outputs/s1_vollog/seed{s}" for s in range(4)],
+    "data_free model.hard_ic_edge_width=0.01": [f"outputs/s1_edge10/seed{s}" for s in range(4)],
+    "data_free physics.velocity_smoothing=0.05": [f"outputs/s1_vs50/seed{s}" for s in range(4)],
+    "data_free model.width=128 (seeds 0, 1)": [f"outputs/s1_w128/seed{s}" for s in range(2)],
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s")
@@ -57,6 +67,17 @@ def diagnostics(run: str) -> dict[str, float]:
     h, speed = fields["h"][-1], np.hypot(fields["u"][-1], fields["v"][-1])
     wet = h > scene.wet_threshold
     out["final_wet_speed_m_s"] = float((h[wet] * speed[wet]).sum() / h[wet].sum())
+    out.update(sheet_diagnostics(fields["h"], fields["t"], scene.wet_threshold))
+    return out
+
+
+def sheet_diagnostics(h: np.ndarray, t: np.ndarray, threshold: float) -> dict[str, float]:
+    """How much of the material lies in a thin sheet: the share of the mass below the wet threshold (which IoU and
+    wetted area do not see) and the share of the domain under more than 1 mm, at t = 0.1 s and at t_max."""
+    out = {}
+    for name, k in (("0.1s", int(np.argmin(np.abs(t - 0.1)))), ("final", len(t) - 1)):
+        out[f"sheet_mass_share_{name}"] = float(h[k][h[k] <= threshold].sum() / h[k].sum())
+        out[f"area_share_over_1mm_{name}"] = float((h[k] > 1e-3).mean())
     return out
 
 
@@ -75,10 +96,16 @@ def main() -> None:
             rows.append({"variant": variant, "seed": int(OmegaConf.load(Path(run) / ".hydra" / "config.yaml").seed),
                          **{k: metrics.get(k) for k in KEEP},
                          **{k: v for k, v in metrics.items() if k.startswith("holdout_loss")}, **diagnostics(run), "git_commit": info.get("git_commit"), "run_dir": run})
+    # the reference's own sheet, for comparison (one row, variant "reference")
+    cfg = OmegaConf.load(Path(RUNS["data_free (16,000 points, the preset since ab4cf8b)"][0]) / ".hydra" / "config.yaml")
+    scene = build_scene(cfg.case)
+    ref = load_or_compute(scene, cfg.reference)
+    rows.append({"variant": "reference", **sheet_diagnostics(ref.h, ref.t, scene.wet_threshold)})
     frame = pd.DataFrame(rows)
     frame.to_csv(RESULTS / "data_free_seeds_c4.csv", index=False)
     print(frame.drop(columns=["run_dir", "git_commit"]).round(4).to_string(index=False))
-    for variant, sub in frame.groupby("variant", sort=False):
+    print("reference: " + ", ".join(f"{k} {v:.3f}" for k, v in rows[-1].items() if k != "variant"))
+    for variant, sub in frame[frame.variant != "reference"].groupby("variant", sort=False):
         rho = sub["holdout_loss"].rank().corr(sub["iou_mean"].rank())
         print(f"{variant}: {len(sub)} runs, IoU mean {sub.iou_mean.mean():.3f} min {sub.iou_mean.min():.3f} max "
               f"{sub.iou_mean.max():.3f}, >= 0.69 in {(sub.iou_mean >= 0.69).sum()}; V/V0 min >= 0.95 in "
@@ -86,7 +113,9 @@ def main() -> None:
               f"Spearman(holdout_loss, IoU) = {rho:+.2f}; final wet speed {sub.final_wet_speed_m_s.min():.2f}-"
               f"{sub.final_wet_speed_m_s.max():.2f} m/s (mean {sub.final_wet_speed_m_s.mean():.2f}); peak mean speed "
               f"{sub.mean_speed_peak_m_s.min():.2f}-{sub.mean_speed_peak_m_s.max():.2f} m/s; residual "
-              + ", ".join(f"{c[9:]} {sub[c].mean():.2g}" for c in sub.columns if c.startswith("residual_")))
+              + ", ".join(f"{c[9:]} {sub[c].mean():.2g}" for c in sub.columns if c.startswith("residual_"))
+              + f"; mass below the wet threshold at 0.1 s {sub['sheet_mass_share_0.1s'].mean():.2f}, at t_max "
+              f"{sub.sheet_mass_share_final.mean():.2f}")
     print(f"wrote {RESULTS / 'data_free_seeds_c4.csv'}")
 
 
