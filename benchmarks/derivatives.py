@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import time
 from pathlib import Path
 
@@ -97,6 +98,60 @@ def run(points_1d: int, points_2d: int, repeats: int, device: torch.device,
     return frame
 
 
+def run_interleaved(points_1d: int, points_2d: int, repeats: int, rounds: int, device: torch.device) -> pd.DataFrame:
+    """Every strategy (and forward+compile) timed in alternating rounds within one process: round r times `repeats`
+    steps of each in turn, so a slow spell of the machine hits all of them alike. One row per dimension and strategy:
+    the median over rounds, and the median / min / max over rounds of the per-round ratio per_flux / strategy (the
+    ratio of timings taken seconds apart, which is what a same-run speed-up claim needs)."""
+    torch.manual_seed(0)
+    sc = scene_1d()
+    c1 = sc.constants()
+    c2 = Constants2D(9.81 * math.sin(math.radians(15)), 0.0, 9.81 * math.cos(math.radians(15)),
+                     math.tan(math.radians(28)), math.sin(math.radians(24)))
+    cases = {
+        1: (MLP(sc.lower, sc.upper, sc.outputs, 64, 5).to(device),
+            torch.rand(points_1d, 2, device=device) * torch.tensor([18.0, 4.0], device=device)
+            + torch.tensor([-8.0, 0.0], device=device)),
+        2: (MLP((-0.4, -0.4, 0.0), (0.8, 0.4, 0.95), ("h", "u", "v"), 64, 5, "softplus").to(device),
+            torch.rand(points_2d, 3, device=device) * torch.tensor([1.2, 0.8, 0.95], device=device)
+            + torch.tensor([-0.4, -0.4, 0.0], device=device)),
+    }
+
+    def loss_of(dim, net, coords, strategy):
+        res = (derivatives.residuals_1d(net, sc, c1, coords, strategy) if dim == 1
+               else derivatives.residuals_2d(net, c2, coords, strategy))
+        return sum(r.square().mean() for r in res.values())
+
+    steps = {}
+    for dim, (net, coords) in cases.items():
+        for strategy in (*derivatives.STRATEGIES, "forward+compile"):
+            fn = torch.compile(loss_of) if strategy == "forward+compile" else loss_of
+            name = "forward" if strategy == "forward+compile" else strategy
+
+            def step(fn=fn, net=net, coords=coords, name=name, dim=dim):
+                net.zero_grad(set_to_none=True)
+                fn(dim, net, coords, name).backward()
+            step()  # compiles where it applies
+            steps[(dim, strategy)] = step
+    times = {key: [] for key in steps}
+    for _ in range(rounds):
+        for key, step in steps.items():
+            times[key].append(time_steps(step, repeats, device))
+    rows = []
+    for (dim, strategy), seconds in times.items():
+        base = torch.tensor(times[(dim, "per_flux")])
+        ratio = base / torch.tensor(seconds)
+        rows.append({"dimension": dim, "strategy": strategy, "points": len(cases[dim][1]),
+                     "step_ms_median": 1000 * statistics.median(seconds),
+                     "speedup_vs_per_flux_median": statistics.median(ratio.tolist()), "speedup_min": float(ratio.min()),
+                     "speedup_max": float(ratio.max()), "rounds": rounds, "repeats": repeats})
+    frame = pd.DataFrame(rows)
+    info = machine()
+    frame["device"] = info.get("gpu", info["cpu"]) if device.type == "cuda" else info["cpu"]
+    frame["threads"] = torch.get_num_threads()
+    return frame
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--points-1d", type=int, default=20000)
@@ -106,8 +161,19 @@ def main() -> None:
     parser.add_argument("--compile-modes", nargs="+", default=["default"],
                         help="torch.compile modes to time (e.g. default max-autotune-no-cudagraphs); other than the "
                              "default alone, the table goes to derivatives_compile_modes[_gpu].csv")
+    parser.add_argument("--interleave", type=int, default=0, metavar="ROUNDS",
+                        help="time the strategies in ROUNDS alternating rounds of --repeats steps each and report "
+                             "per-round speed-ups (derivatives_interleaved[_gpu].csv)")
     args = parser.parse_args()
     device = torch.device("cuda" if args.gpu else "cpu")
+    if args.interleave:
+        frame = run_interleaved(args.points_1d, args.points_2d, args.repeats, args.interleave, device)
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        out = RESULTS / f"derivatives_interleaved{'_gpu' if args.gpu else ''}.csv"
+        frame.to_csv(out, index=False)
+        print(frame.to_string(index=False))
+        print(f"wrote {out}")
+        return
     frame = run(args.points_1d, args.points_2d, args.repeats, device, tuple(args.compile_modes))
     RESULTS.mkdir(parents=True, exist_ok=True)
     stem = "derivatives" if args.compile_modes == ["default"] else "derivatives_compile_modes"
