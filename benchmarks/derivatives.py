@@ -41,27 +41,44 @@ def time_steps(step, repeats: int, device: torch.device) -> float:
     return (time.perf_counter() - started) / repeats
 
 
-def run(points_1d: int, points_2d: int, repeats: int, device: torch.device,
-        compile_modes: tuple[str, ...] = ("default",)) -> pd.DataFrame:
-    rows = []
+def problems(points_1d: int, points_2d: int, device: torch.device):
+    """The timed problems, {dimension: (network, collocation points)}, and loss_of(dim, net, coords, strategy): the
+    paper's 5 x 64 network on the coupled 1D scene and on a C4-like 2D scene (seeded: the same in every mode)."""
     torch.manual_seed(0)
     sc = scene_1d()
+    c1 = sc.constants()
+    c2 = Constants2D(9.81 * math.sin(math.radians(15)), 0.0, 9.81 * math.cos(math.radians(15)),
+                     math.tan(math.radians(28)), math.sin(math.radians(24)))
     net1 = MLP(sc.lower, sc.upper, sc.outputs, 64, 5).to(device)
     x1 = (torch.rand(points_1d, 2, device=device) * torch.tensor([18.0, 4.0], device=device)
           + torch.tensor([-8.0, 0.0], device=device))
-    c1 = sc.constants()
     net2 = MLP((-0.4, -0.4, 0.0), (0.8, 0.4, 0.95), ("h", "u", "v"), 64, 5, "softplus").to(device)
     x2 = (torch.rand(points_2d, 3, device=device) * torch.tensor([1.2, 0.8, 0.95], device=device)
           + torch.tensor([-0.4, -0.4, 0.0], device=device))
-    c2 = Constants2D(9.81 * math.sin(math.radians(15)), 0.0, 9.81 * math.cos(math.radians(15)),
-                     math.tan(math.radians(28)), math.sin(math.radians(24)))
+
     def loss_of(dim, net, coords, strategy):
         res = (derivatives.residuals_1d(net, sc, c1, coords, strategy) if dim == 1
                else derivatives.residuals_2d(net, c2, coords, strategy))
         return sum(r.square().mean() for r in res.values())
 
+    return {1: (net1, x1), 2: (net2, x2)}, loss_of
+
+
+def with_machine(frame: pd.DataFrame, device: torch.device) -> pd.DataFrame:
+    """The device (CPU model or GPU) and thread count on every row."""
+    info = machine()
+    frame["device"] = info.get("gpu", info["cpu"]) if device.type == "cuda" else info["cpu"]
+    frame["threads"] = torch.get_num_threads()
+    return frame
+
+
+def run(points_1d: int, points_2d: int, repeats: int, device: torch.device,
+        compile_modes: tuple[str, ...] = ("default",)) -> pd.DataFrame:
+    rows = []
+    cases, loss_of = problems(points_1d, points_2d, device)
+
     for strategy in derivatives.STRATEGIES:
-        for dim, net, coords in ((1, net1, x1), (2, net2, x2)):
+        for dim, (net, coords) in cases.items():
             def step():
                 net.zero_grad(set_to_none=True)
                 loss_of(dim, net, coords, strategy).backward()
@@ -69,7 +86,7 @@ def run(points_1d: int, points_2d: int, repeats: int, device: torch.device,
             rows.append({"dimension": dim, "strategy": strategy, "points": len(coords), "step_ms": 1000 * seconds})
             print(f"{dim}D {strategy:9s} {len(coords):6d} points: {1000 * seconds:8.2f} ms/step", flush=True)
     # torch.compile of the forward-tangent loss (the reverse paths' double backward does not compile)
-    for mode, (dim, net, coords) in ((m, case) for m in compile_modes for case in ((1, net1, x1), (2, net2, x2))):
+    for mode, (dim, (net, coords)) in ((m, case) for m in compile_modes for case in cases.items()):
         torch._dynamo.reset()
         compiled = torch.compile(loss_of, mode=None if mode == "default" else mode)
         label = "forward+compile" if mode == "default" else f"forward+compile[{mode}]"
@@ -92,10 +109,7 @@ def run(points_1d: int, points_2d: int, repeats: int, device: torch.device,
     for dim in (1, 2):
         base = frame.loc[(frame.dimension == dim) & (frame.strategy == "per_flux"), "step_ms"].iloc[0]
         frame.loc[frame.dimension == dim, "speedup_vs_per_flux"] = base / frame.loc[frame.dimension == dim, "step_ms"]
-    info = machine()
-    frame["device"] = info.get("gpu", info["cpu"]) if device.type == "cuda" else info["cpu"]
-    frame["threads"] = torch.get_num_threads()
-    return frame
+    return with_machine(frame, device)
 
 
 def run_interleaved(points_1d: int, points_2d: int, repeats: int, rounds: int, device: torch.device) -> pd.DataFrame:
@@ -103,25 +117,7 @@ def run_interleaved(points_1d: int, points_2d: int, repeats: int, rounds: int, d
     steps of each in turn, so a slow spell of the machine hits all of them alike. One row per dimension and strategy:
     the median over rounds, and the median / min / max over rounds of the per-round ratio per_flux / strategy (the
     ratio of timings taken seconds apart, which is what a same-run speed-up claim needs)."""
-    torch.manual_seed(0)
-    sc = scene_1d()
-    c1 = sc.constants()
-    c2 = Constants2D(9.81 * math.sin(math.radians(15)), 0.0, 9.81 * math.cos(math.radians(15)),
-                     math.tan(math.radians(28)), math.sin(math.radians(24)))
-    cases = {
-        1: (MLP(sc.lower, sc.upper, sc.outputs, 64, 5).to(device),
-            torch.rand(points_1d, 2, device=device) * torch.tensor([18.0, 4.0], device=device)
-            + torch.tensor([-8.0, 0.0], device=device)),
-        2: (MLP((-0.4, -0.4, 0.0), (0.8, 0.4, 0.95), ("h", "u", "v"), 64, 5, "softplus").to(device),
-            torch.rand(points_2d, 3, device=device) * torch.tensor([1.2, 0.8, 0.95], device=device)
-            + torch.tensor([-0.4, -0.4, 0.0], device=device)),
-    }
-
-    def loss_of(dim, net, coords, strategy):
-        res = (derivatives.residuals_1d(net, sc, c1, coords, strategy) if dim == 1
-               else derivatives.residuals_2d(net, c2, coords, strategy))
-        return sum(r.square().mean() for r in res.values())
-
+    cases, loss_of = problems(points_1d, points_2d, device)
     steps = {}
     for dim, (net, coords) in cases.items():
         for strategy in (*derivatives.STRATEGIES, "forward+compile"):
@@ -146,10 +142,7 @@ def run_interleaved(points_1d: int, points_2d: int, repeats: int, rounds: int, d
                      "speedup_vs_per_flux_median": statistics.median(ratio.tolist()), "speedup_min": float(ratio.min()),
                      "speedup_max": float(ratio.max()), "rounds": rounds, "repeats": repeats})
     frame = pd.DataFrame(rows)
-    info = machine()
-    frame["device"] = info.get("gpu", info["cpu"]) if device.type == "cuda" else info["cpu"]
-    frame["threads"] = torch.get_num_threads()
-    return frame
+    return with_machine(frame, device)
 
 
 def main() -> None:

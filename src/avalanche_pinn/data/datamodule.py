@@ -134,9 +134,11 @@ class PointsDataModule(L.LightningDataModule):
             coords.append(self._uniform(n, sc.y_min, sc.y_max))
         return coords
 
-    def sample_collocation(self) -> torch.Tensor:
-        n_inside = int(round(self.envelope_fraction * self.n_collocation))
-        spread = torch.stack([*self._space(self.n_collocation - n_inside), self._times(self.n_collocation - n_inside)], dim=1)
+    def sample_collocation(self, n: int | None = None) -> torch.Tensor:
+        """n collocation points (default n_collocation): a share envelope_fraction inside the envelope."""
+        n = self.n_collocation if n is None else n
+        n_inside = int(round(self.envelope_fraction * n))
+        spread = torch.stack([*self._space(n - n_inside), self._times(n - n_inside)], dim=1)
         if not n_inside:
             return spread
         # rejection sampling: candidates from the same space-time distribution, kept where the envelope is wet
@@ -275,20 +277,14 @@ class PointsDataModule(L.LightningDataModule):
     def sample_by_residual(self, chunk: int = 16384) -> torch.Tensor:
         """n_collocation points out of residual_pool * n_collocation candidates, with probability proportional to
         r^k / mean(r^k) + c (r: squared residual at the candidate)."""
-        n = self.n_collocation
-        saved = self.n_collocation
-        self.n_collocation = self.residual_pool * n
-        try:
-            candidates = self.sample_collocation()
-        finally:
-            self.n_collocation = saved
+        candidates = self.sample_collocation(self.residual_pool * self.n_collocation)
         scores = torch.cat([self.residual_fn(part).detach().reshape(-1) for part in candidates.split(chunk)])
         scores = scores.clamp_min(0.0).pow(self.residual_k)
         mean = scores.mean()
         weights = (scores / mean if mean > 0 else torch.zeros_like(scores)) + self.residual_c
         if not torch.isfinite(weights).all() or float(weights.sum()) <= 0:
             weights = torch.ones_like(scores)  # a non-finite residual: fall back to the plain distribution
-        keep = torch.multinomial(weights, n, replacement=False, generator=self.generator)
+        keep = torch.multinomial(weights, self.n_collocation, replacement=False, generator=self.generator)
         return candidates[keep]
 
     def train_dataloader(self) -> DataLoader:

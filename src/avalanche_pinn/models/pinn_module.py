@@ -102,6 +102,12 @@ class PINNModule(L.LightningModule):
         """Sum over the scene's equations of the squared residual, at each point."""
         return sum(r.square() for r in self.residuals(coords).values())
 
+    def squared_residual(self, coords: torch.Tensor) -> torch.Tensor:
+        """The pointwise squared residual, without a graph to the weights (scoring resampling candidates)."""
+        # forward tangents need no autograd graph; the reverse strategies differentiate the network
+        with torch.no_grad() if self.strategy == "forward" else torch.enable_grad():
+            return self._pde_pointwise(coords).detach()
+
     def _pde_loss(self, coords: torch.Tensor, plain_mean: bool = False) -> torch.Tensor:
         pointwise_fn = self._pde_pointwise
         if self.compile:
@@ -163,12 +169,7 @@ class PINNModule(L.LightningModule):
         if self.scene.dimension == 2:  # the volume term's quadrature weight
             self.volume_cell_area = self.trainer.datamodule.volume_cell_area
         if self.trainer.datamodule.residual_pool:  # residual-based resampling scores candidates with this network
-            def squared_residual(coords: torch.Tensor) -> torch.Tensor:
-                # forward tangents need no autograd graph; the reverse strategies differentiate the network
-                with torch.no_grad() if self.strategy == "forward" else torch.enable_grad():
-                    return self._pde_pointwise(coords).detach()
-
-            self.trainer.datamodule.residual_fn = squared_residual
+            self.trainer.datamodule.residual_fn = self.squared_residual
 
     def on_train_batch_start(self, batch, batch_idx) -> None:
         if self._clock_start is None:
