@@ -14,6 +14,7 @@ import pandas as pd
 import torch
 from omegaconf import OmegaConf
 
+from avalanche_pinn.data.envelope import distance_beyond_footprint, kinematic_reach
 from avalanche_pinn.pipeline import HOLDOUT_SEED, HOLDOUT_SETS, load_run, score_run
 from avalanche_pinn.reference.api import load_or_compute
 from avalanche_pinn.scenes import build_scene
@@ -48,6 +49,9 @@ RUNS = {
     "data_free model.hard_ic_edge_width=0.01": [f"outputs/s1_edge10/seed{s}" for s in range(4)],
     "data_free physics.velocity_smoothing=0.05": [f"outputs/s1_vs50/seed{s}" for s in range(4)],
     "data_free model.width=128 (seeds 0, 1)": [f"outputs/s1_w128/seed{s}" for s in range(2)],
+    # session 6, the same way (hydra.run.dir=outputs/s6_<name>/seedS)
+    "data_free model.dry_beyond_reach=true": [f"outputs/s6_dry/seed{s}" for s in range(4)],
+    "data_free model.dry_beyond_reach=true loss.thin_layer_depth=0.02": [f"outputs/s6_drythin/seed{s}" for s in range(4)],
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s")
@@ -68,6 +72,7 @@ def diagnostics(run: str) -> dict[str, float]:
     wet = h > scene.wet_threshold
     out["final_wet_speed_m_s"] = float((h[wet] * speed[wet]).sum() / h[wet].sum())
     out.update(sheet_diagnostics(fields["h"], fields["t"], scene.wet_threshold))
+    out.update(early_diagnostics(scene, fields))
     return out
 
 
@@ -79,6 +84,19 @@ def sheet_diagnostics(h: np.ndarray, t: np.ndarray, threshold: float) -> dict[st
         out[f"sheet_mass_share_{name}"] = float(h[k][h[k] <= threshold].sum() / h[k].sum())
         out[f"area_share_over_1mm_{name}"] = float((h[k] > 1e-3).mean())
     return out
+
+
+def early_diagnostics(scene, fields) -> dict[str, float]:
+    """At t = 0.05 s: the share of the mass beyond the front-speed bound r(t) (data/envelope.py; physically none
+    can be there), the volume ratio and the centroid's downslope position (the reference's stays near 0)."""
+    x, y, t, h = fields["x"], fields["y"], fields["t"], fields["h"]
+    k = int(np.argmin(np.abs(t - 0.05)))
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    beyond = distance_beyond_footprint(scene, X, Y) > kinematic_reach(scene, t[k])
+    mass = h[k].sum()
+    return {"mass_beyond_reach_0.05s": float(h[k][beyond].sum() / mass),
+            "volume_ratio_0.05s": float(mass * (x[1] - x[0]) * (y[1] - y[0]) / scene.initial_volume()),
+            "centroid_x_0.05s": float((h[k] * X).sum() / mass)}
 
 
 def main() -> None:
@@ -100,7 +118,8 @@ def main() -> None:
     cfg = OmegaConf.load(Path(RUNS["data_free (16,000 points, the preset since ab4cf8b)"][0]) / ".hydra" / "config.yaml")
     scene = build_scene(cfg.case)
     ref = load_or_compute(scene, cfg.reference)
-    rows.append({"variant": "reference", **sheet_diagnostics(ref.h, ref.t, scene.wet_threshold)})
+    rows.append({"variant": "reference", **sheet_diagnostics(ref.h, ref.t, scene.wet_threshold),
+                 **early_diagnostics(scene, {"x": ref.x, "y": ref.y, "t": ref.t, "h": ref.h})})
     frame = pd.DataFrame(rows)
     frame.to_csv(RESULTS / "data_free_seeds_c4.csv", index=False)
     print(frame.drop(columns=["run_dir", "git_commit"]).round(4).to_string(index=False))

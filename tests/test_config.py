@@ -56,6 +56,9 @@ def test_every_case_file_composes():
         ("physics.friction_law=viscous", "physics.friction_law"),
         ("trainer.max_time=soon", "trainer.max_time"),
         ("+model.colour=red", "unknown key(s) in model"),
+        ("model.reach_width=0", "model.reach_width=0 must be > 0"),
+        ("model.reach_margin=-0.01", "model.reach_margin=-0.01 must be >= 0"),
+        ("model.dry_beyond_reach=maybe", "model.dry_beyond_reach='maybe' must be true or false"),
     ],
 )
 def test_bad_values_raise_a_config_error(override, message):

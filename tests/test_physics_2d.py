@@ -253,3 +253,96 @@ def test_time_warp_keeps_the_window_and_its_tangents_match_autograd(hard_ic):
     for k in range(3):
         (jac,) = torch.autograd.grad(reverse[:, k].sum(), coords, retain_graph=True)
         torch.testing.assert_close(tangents[:, :, k].t(), jac)
+
+
+@pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
+def test_kinematic_dry_mask_zeroes_h_beyond_the_front_bound_and_keeps_t0_exact(case):
+    """h = chi N_h: chi ~ 1 inside the footprint, ~ 0 beyond r(t) + margin, the bound grows as 2 c0 t + g_x t^2 / 2;
+    under the hard IC t = 0 is still exact, velocities are untouched, and the tangents match reverse mode."""
+    from avalanche_pinn.data.envelope import distance_beyond_footprint, kinematic_reach
+    from avalanche_pinn.models.constraints import HardInitialCondition, KinematicDryMask
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose([f"case={case}"]).case)
+    margin, width = 0.02, 0.005
+    torch.manual_seed(0)
+    bare = MLP(scene.lower, scene.upper, ("h", "u", "v"), 12, 2, "softplus", time_warp=0.01).double()
+    masked = KinematicDryMask(bare, scene, margin, width)
+    t = 0.1
+    reach = kinematic_reach(scene, t)
+    assert reach == pytest.approx(2 * math.sqrt(scene.g_z * scene.H0) * t + 0.5 * scene.g_x * t * t)
+    # points along +x from the footprint's centre: inside, on the bound, 10 widths beyond it
+    d = torch.tensor([-0.5 * scene.R0, reach + margin, reach + margin + 10 * width], dtype=torch.float64)
+    coords = torch.stack([scene.x_c + scene.R0 + d, torch.full_like(d, scene.y_c), torch.full_like(d, t)], dim=1)
+    torch.testing.assert_close(distance_beyond_footprint(scene, coords[:, 0], coords[:, 1]), d, atol=1e-6, rtol=0)
+    chi = masked.mask(coords)
+    assert float(chi[0]) > 1 - 1e-12 and float(chi[1]) == pytest.approx(0.5, abs=1e-5) and float(chi[2]) < 5e-5
+    raw, out = bare(coords), masked(coords)
+    torch.testing.assert_close(out[:, 0], raw[:, 0] * chi)
+    torch.testing.assert_close(out[:, 1:], raw[:, 1:])
+    net = HardInitialCondition(masked, scene, 0.005, edge_width=0.005 if case == "c4" else 0.0)
+    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
+    pts = lo + (hi - lo) * torch.rand(64, 3, dtype=torch.float64)
+    pts[:, 2] *= 0.3  # mostly early times, where the mask cuts
+    at_zero = pts.clone()
+    at_zero[:, 2] = 0
+    h0 = scene.initial_depth(at_zero[:, 0], at_zero[:, 1], **({"edge_width": 0.005} if case == "c4" else {}))
+    torch.testing.assert_close(net(at_zero)[:, 0], h0)
+    pts.requires_grad_(True)
+    value, tangents = net.forward_with_tangents(pts)
+    reverse = net(pts)
+    torch.testing.assert_close(value, reverse)
+    for k in range(3):
+        (jac,) = torch.autograd.grad(reverse[:, k].sum(), pts, retain_graph=True)
+        torch.testing.assert_close(tangents[:, :, k].t(), jac)
+
+
+def test_kinematic_dry_mask_residuals_agree_across_derivative_strategies():
+    from avalanche_pinn.models.constraints import KinematicDryMask
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose(["case=c4"]).case)
+    constants = sh2d.Constants2D.from_scene(scene, 1e-3, 1e-3)
+    torch.manual_seed(2)
+    net = KinematicDryMask(MLP(scene.lower, scene.upper, ("h", "u", "v"), 16, 2, "softplus"), scene, 0.02, 0.005).double()
+    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
+    coords = lo + (hi - lo) * torch.rand(200, 3, dtype=torch.float64)
+    coords[:, 2] *= 0.2
+    results = {s: derivatives.residuals_2d(net, constants, coords, s) for s in derivatives.STRATEGIES}
+    for strategy in ("jacobian", "per_flux"):
+        for name, value in results["forward"].items():
+            torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)
+
+
+def test_velocity_residuals_are_the_momentum_balance_per_unit_depth():
+    """R_x = h P_x + u R_mass (and y) at random fields, and the thin-layer weight's limits."""
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose(["case=c4"]).case)
+    c = sh2d.Constants2D.from_scene(scene, 1e-2, 1e-2)
+    g = torch.Generator().manual_seed(3)
+    values = [torch.randn(100, generator=g, dtype=torch.float64) for _ in range(12)]
+    values[0] = values[0].abs() * 0.05  # h >= 0
+    f = sh2d.Fields2D(*values)
+    r = sh2d.residuals(f, c)
+    p_x, p_y = sh2d.velocity_residuals(f, c)
+    torch.testing.assert_close(r["x_momentum"], f.h * p_x + f.u * r["mass"])
+    torch.testing.assert_close(r["y_momentum"], f.h * p_y + f.v * r["mass"])
+    w = sh2d.thin_layer_weight(torch.tensor([0.0, 1e-4, 1.0], dtype=torch.float64), 4e-3, 1e-4)
+    assert float(w[0]) == 0.0 and float(w[1]) == pytest.approx(2e-3) and float(w[2]) == pytest.approx(4e-3, rel=1e-3)
+
+
+def test_thin_layer_residuals_agree_across_derivative_strategies():
+    torch.manual_seed(4)
+    net = MLP((-0.4, -0.4, 0.0), (0.8, 0.4, 0.95), ("h", "u", "v"), 16, 2, "softplus").double()
+    c = sh2d.Constants2D(2.5, 0.0, 9.5, 0.53, 0.4, 1e-2, 1e-2)
+    coords = torch.rand(150, 3, dtype=torch.float64) * torch.tensor([1.2, 0.8, 0.95], dtype=torch.float64) - torch.tensor(
+        [0.4, 0.4, 0.0], dtype=torch.float64)
+    results = {s: derivatives.residuals_2d(net, c, coords, s, (4e-3, 1e-4)) for s in derivatives.STRATEGIES}
+    assert set(results["forward"]) == {"mass", "x_momentum", "y_momentum", "x_velocity", "y_velocity"}
+    for strategy in ("jacobian", "per_flux"):
+        for name, value in results["forward"].items():
+            torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)

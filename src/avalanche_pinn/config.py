@@ -40,8 +40,16 @@ class ModelConfig:
     hard_ic_time: float = 0.05
     hard_ic_edge_width: float = 0.0
     time_warp: float = 0.0
+    dry_beyond_reach: bool = False
+    reach_margin: float = 0.02
+    reach_width: float = 0.005
 
     def __post_init__(self):
+        _require(isinstance(self.dry_beyond_reach, bool), f"model.dry_beyond_reach={self.dry_beyond_reach!r} must be true or false")
+        for k in ("reach_margin", "reach_width"):
+            _number("model", k, getattr(self, k))
+        _require(self.reach_margin >= 0, f"model.reach_margin={self.reach_margin} must be >= 0")
+        _require(self.reach_width > 0, f"model.reach_width={self.reach_width} must be > 0")
         _require(self.hard_ic_time > 0, f"model.hard_ic_time={self.hard_ic_time} must be > 0")
         _number("model", "hard_ic_edge_width", self.hard_ic_edge_width)
         _number("model", "time_warp", self.time_warp)
@@ -118,6 +126,8 @@ class LossConfig:
     w_volume: float = 0.0
     causal_eps: float = 0.0
     causal_chunks: int = 16
+    thin_layer_depth: float = 0.0
+    thin_layer_dry_depth: float = 5e-4
 
     def __post_init__(self):
         for f in dataclasses.fields(self):

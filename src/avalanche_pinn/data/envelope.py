@@ -16,6 +16,20 @@ import numpy as np
 import torch
 
 
+def kinematic_reach(scene, t):
+    """How far beyond the initial footprint material can be at time t (numpy or torch): the frictionless dam-break
+    front 2 sqrt(g_z H0) t plus free downslope acceleration g_x t^2 / 2 (see the module docstring)."""
+    return 2.0 * math.sqrt(scene.g_z * scene.H0) * t + 0.5 * scene.g_x * t * t
+
+
+def distance_beyond_footprint(scene, x, y):
+    """Signed distance (m) to the initial footprint, negative inside (torch or numpy): the disc of radius R0 for a
+    pile, the ridge |x - x_c| <= R0 for a strip. Smooth everywhere (the centre's kink rounded off at 0.1 mm)."""
+    if scene.kind == "pile2d":
+        return ((x - scene.x_c) ** 2 + (y - scene.y_c) ** 2 + 1e-8) ** 0.5 - scene.R0
+    return ((x - scene.x_c) ** 2 + 1e-8) ** 0.5 - scene.R0 + 0.0 * y
+
+
 class SpaceTimeEnvelope:
     def __init__(self, mask: np.ndarray, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> None:
         self.mask = torch.as_tensor(mask, dtype=torch.bool)
@@ -47,13 +61,9 @@ class SpaceTimeEnvelope:
         x = np.linspace(scene.x_min, scene.x_max, n_space[0])
         y = np.linspace(scene.y_min, scene.y_max, n_space[1])
         t = np.linspace(0.0, scene.t_max, n_times)
-        c0 = math.sqrt(scene.g_z * scene.H0)
-        reach = 2.0 * c0 * t + 0.5 * scene.g_x * t * t + margin_m
+        reach = kinematic_reach(scene, t) + margin_m
         X, Y = np.meshgrid(x, y, indexing="ij")
-        if scene.kind == "pile2d":  # distance to the initial disc
-            beyond = np.maximum(np.hypot(X - scene.x_c, Y - scene.y_c) - scene.R0, 0.0)
-        else:  # strip: distance to the initial ridge, uniform in y
-            beyond = np.maximum(np.abs(X - scene.x_c) - scene.R0, 0.0)
+        beyond = np.maximum(distance_beyond_footprint(scene, X, Y), 0.0)
         mask = beyond[None] <= reach[:, None, None]
         # a point between two grid times counts as inside when either neighbour's mask has it (as from_reference)
         union = mask.copy()

@@ -67,3 +67,59 @@ class HardInitialCondition(nn.Module):
 
     def n_parameters(self) -> int:
         return self.net.n_parameters()
+
+
+class KinematicDryMask(nn.Module):
+    """The network's depth switched off beyond the front-speed bound: h = chi(x, y, t) N_h with
+
+        chi = sigmoid((r(t) + margin - d(x, y)) / width),   r(t) = 2 sqrt(g_z H0) t + g_x t^2 / 2,
+
+    d the signed distance to the initial footprint (data/envelope.py: the same bound the kinematic collocation
+    region uses). No material can be beyond r(t) (the frictionless dam-break front, freely accelerated downslope), so
+    this costs the true solution nothing; what it removes is the thin film a data-free 2D network otherwise parks
+    there in the first 0.1 s (18-28 % of the C4 mass at t = 0.05 s, where few collocation points watch and a film's
+    residuals, which scale with h, are tiny). Velocities are left free (they are undetermined where h = 0).
+    Wraps the bare network; HardInitialCondition wraps this, so t = 0 stays exact.
+    """
+
+    def __init__(self, net: nn.Module, scene, margin: float, width: float) -> None:
+        super().__init__()
+        from ..data.envelope import distance_beyond_footprint, kinematic_reach
+
+        self.net = net
+        self.scene = scene
+        self.margin = float(margin)
+        self.width = float(width)
+        self._reach, self._distance = kinematic_reach, distance_beyond_footprint
+        self.outputs = net.outputs
+        self.layers = net.layers  # for weight histograms
+        self._k = self.outputs.index("h")
+
+    def mask(self, coords: torch.Tensor) -> torch.Tensor:
+        """chi at coords (N, 3), differentiable in coords."""
+        x, y, t = coords[:, 0], coords[:, 1], coords[:, 2]
+        gap = self._reach(self.scene, t) + self.margin - self._distance(self.scene, x, y)
+        return torch.sigmoid(gap / self.width)
+
+    def _with_h_scaled(self, out: torch.Tensor, chi: torch.Tensor) -> torch.Tensor:
+        k = self._k
+        return torch.cat([out[:, :k], out[:, k : k + 1] * chi[:, None], out[:, k + 1 :]], dim=1)
+
+    def forward(self, coords: torch.Tensor) -> torch.Tensor:
+        return self._with_h_scaled(self.net(coords), self.mask(coords))
+
+    def forward_with_tangents(self, coords: torch.Tensor):
+        out, tangents = self.net.forward_with_tangents(coords)  # (N, m), (d, N, m)
+        with torch.enable_grad():  # chi and its gradient: no parameters involved, a small separate graph
+            where = coords.detach().requires_grad_(True)
+            chi = self.mask(where)
+            grad = torch.autograd.grad(chi.sum(), where)[0]
+        chi = chi.detach()
+        k = self._k
+        h = out[:, k : k + 1]
+        column = tangents[..., k : k + 1] * chi[:, None] + h * grad.t().unsqueeze(-1)
+        tangents = torch.cat([tangents[..., :k], column, tangents[..., k + 1 :]], dim=-1)
+        return self._with_h_scaled(out, chi), tangents
+
+    def n_parameters(self) -> int:
+        return self.net.n_parameters()

@@ -16,7 +16,7 @@ import torch
 from ..physics.sh2d import Constants2D
 from . import derivatives
 from .causal import causal_loss
-from .constraints import HardInitialCondition
+from .constraints import HardInitialCondition, KinematicDryMask
 from .mlp import MLP
 
 
@@ -40,6 +40,9 @@ class PINNModule(L.LightningModule):
                        h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
                        time_warp=float(model_cfg.get("time_warp", 0.0)))
         self._warped_time = self.net.warped_time  # the bare network's time warp (self.net may wrap it below)
+        if bool(model_cfg.get("dry_beyond_reach", False)) and scene.dimension == 2:
+            self.net = KinematicDryMask(self.net, scene, float(model_cfg.get("reach_margin", 0.02)),
+                                        float(model_cfg.get("reach_width", 0.005)))
         self.hard_ic = bool(model_cfg.get("hard_ic", False))
         edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if (self.hard_ic and scene.dimension == 2) else 0.0
         if self.hard_ic:
@@ -58,6 +61,10 @@ class PINNModule(L.LightningModule):
                                                     float(physics_cfg["shear_smoothing"]),
                                                     str(physics_cfg.get("friction_law", "regularized")))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
+        # 2D: velocity residuals weighted ~ thin_layer_depth * H0 in thin sheets (physics/sh2d.thin_layer_weight)
+        depth = float(loss_cfg.get("thin_layer_depth", 0.0))
+        self.thin_layer = ((depth * scene.H0, float(loss_cfg.get("thin_layer_dry_depth", 5e-4)) * scene.H0)
+                           if depth > 0 and scene.dimension == 2 else None)
         # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
         self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
@@ -96,7 +103,7 @@ class PINNModule(L.LightningModule):
                     self._prescribed = (coords, derivatives.prescribed_1d(self.scene, coords, self.scene.prescribed_field))
                 prescribed = self._prescribed[1]
             return derivatives.residuals_1d(self.net, self.scene, self.constants, coords, self.strategy, prescribed)
-        return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy)
+        return derivatives.residuals_2d(self.net, self.constants, coords, self.strategy, self.thin_layer)
 
     def _pde_pointwise(self, coords: torch.Tensor) -> torch.Tensor:
         """Sum over the scene's equations of the squared residual, at each point."""
