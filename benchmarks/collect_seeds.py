@@ -51,7 +51,9 @@ RUNS = {
     "data_free model.width=128 (seeds 0, 1)": [f"outputs/s1_w128/seed{s}" for s in range(2)],
     # session 6, the same way (hydra.run.dir=outputs/s6_<name>/seedS)
     "data_free model.dry_beyond_reach=true": [f"outputs/s6_dry/seed{s}" for s in range(4)],
-    "data_free model.dry_beyond_reach=true loss.thin_layer_depth=0.02": [f"outputs/s6_drythin/seed{s}" for s in range(4)],
+    "data_free model.dry_beyond_reach=true loss.thin_layer_depth=0.02 (commit d349a72, removed; seeds 0, 1)":
+        [f"outputs/s6_drythin/seed{s}" for s in range(2)],
+    "data_free model.dry_beyond_reach=true loss.w_volume=1 (seeds 0, 1)": [f"outputs/s6_dryvol1/seed{s}" for s in range(2)],
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s")

@@ -316,33 +316,53 @@ def test_kinematic_dry_mask_residuals_agree_across_derivative_strategies():
             torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)
 
 
-def test_velocity_residuals_are_the_momentum_balance_per_unit_depth():
-    """R_x = h P_x + u R_mass (and y) at random fields, and the thin-layer weight's limits."""
+
+@pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
+def test_logit_hard_initial_condition_is_exact_to_its_dry_floor_and_its_tangents_match_autograd(case):
+    """h = H0 softplus(s0 + tau N_h): at t = 0 h = max(h0, 1e-6 H0) whatever N_h is; h >= 0; reverse = forward."""
+    from avalanche_pinn.models.constraints import HardInitialCondition
     from avalanche_pinn.scenes import build_scene
     from conftest import compose
 
-    scene = build_scene(compose(["case=c4"]).case)
-    c = sh2d.Constants2D.from_scene(scene, 1e-2, 1e-2)
-    g = torch.Generator().manual_seed(3)
-    values = [torch.randn(100, generator=g, dtype=torch.float64) for _ in range(12)]
-    values[0] = values[0].abs() * 0.05  # h >= 0
-    f = sh2d.Fields2D(*values)
-    r = sh2d.residuals(f, c)
-    p_x, p_y = sh2d.velocity_residuals(f, c)
-    torch.testing.assert_close(r["x_momentum"], f.h * p_x + f.u * r["mass"])
-    torch.testing.assert_close(r["y_momentum"], f.h * p_y + f.v * r["mass"])
-    w = sh2d.thin_layer_weight(torch.tensor([0.0, 1e-4, 1.0], dtype=torch.float64), 4e-3, 1e-4)
-    assert float(w[0]) == 0.0 and float(w[1]) == pytest.approx(2e-3) and float(w[2]) == pytest.approx(4e-3, rel=1e-3)
+    scene = build_scene(compose([f"case={case}"]).case)
+    edge = {"edge_width": 0.005} if case == "c4" else {}
+    torch.manual_seed(5)
+    raw = MLP(scene.lower, scene.upper, ("h", "u", "v"), 12, 2, "none", output_scale=(1.0, 1.4, 1.4), time_warp=0.01)
+    with torch.no_grad():
+        raw.layers[-1].bias.fill_(3.0)  # N_h far from anything like h0: the logit form does not care at t = 0
+    net = HardInitialCondition(raw.double(), scene, 0.005, edge.get("edge_width", 0.0), "logit", scene.H0)
+    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
+    coords = lo + (hi - lo) * torch.rand(80, 3, dtype=torch.float64)
+    at_zero = coords.clone()
+    at_zero[:, 2] = 0
+    h0 = scene.initial_depth(at_zero[:, 0], at_zero[:, 1], **edge)
+    out = net(at_zero)
+    torch.testing.assert_close(out[:, 0], h0.clamp_min(1e-6 * scene.H0), rtol=1e-9, atol=1e-12)
+    assert float(out[:, 1:].abs().max()) == 0.0
+    assert float(net(coords)[:, 0].min()) > 0.0
+    coords.requires_grad_(True)
+    value, tangents = net.forward_with_tangents(coords)
+    reverse = net(coords)
+    torch.testing.assert_close(value, reverse)
+    for k in range(3):
+        (jac,) = torch.autograd.grad(reverse[:, k].sum(), coords, retain_graph=True)
+        torch.testing.assert_close(tangents[:, :, k].t(), jac)
 
 
-def test_thin_layer_residuals_agree_across_derivative_strategies():
-    torch.manual_seed(4)
-    net = MLP((-0.4, -0.4, 0.0), (0.8, 0.4, 0.95), ("h", "u", "v"), 16, 2, "softplus").double()
-    c = sh2d.Constants2D(2.5, 0.0, 9.5, 0.53, 0.4, 1e-2, 1e-2)
-    coords = torch.rand(150, 3, dtype=torch.float64) * torch.tensor([1.2, 0.8, 0.95], dtype=torch.float64) - torch.tensor(
-        [0.4, 0.4, 0.0], dtype=torch.float64)
-    results = {s: derivatives.residuals_2d(net, c, coords, s, (4e-3, 1e-4)) for s in derivatives.STRATEGIES}
-    assert set(results["forward"]) == {"mass", "x_momentum", "y_momentum", "x_velocity", "y_velocity"}
-    for strategy in ("jacobian", "per_flux"):
-        for name, value in results["forward"].items():
-            torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)
+def test_logit_hard_ic_module_takes_the_raw_h_output_and_no_bias():
+    """With model.hard_ic_form=logit the network's h output is raw (no softplus, no H0 scale, zero bias): the
+    wrapper applies H0 softplus itself, so the data_free preset's dry-start bias (-7) would shift the pile too."""
+    from omegaconf import OmegaConf
+
+    from avalanche_pinn.models.pinn_module import PINNModule
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    cfg = compose(["experiment=data_free", "model.hard_ic_form=logit"])
+    scene = build_scene(cfg.case)
+    c = lambda node: OmegaConf.to_container(node)
+    module = PINNModule(scene, c(cfg.model), c(cfg.physics), c(cfg.loss), c(cfg.optim), 10)
+    bare = module.net.net
+    assert module.net.form == "logit" and bare.h_transform == "none"
+    assert float(bare.output_scale[0]) == 1.0 and float(bare.layers[-1].bias[0]) == 0.0
+    assert module.net.depth_scale == scene.H0

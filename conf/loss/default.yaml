@@ -9,8 +9,3 @@ w_volume: 0.0
 # time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
 causal_eps: 0.0
 causal_chunks: 16
-# 2D: velocity residuals (the momentum balance per unit depth, physics/sh2d.velocity_residuals) weighted by
-# D h / (h + d), D = thin_layer_depth H0, d = thin_layer_dry_depth H0: R_x, R_y scale with h, so without them a thin
-# sheet's velocity is almost free and can carry mass anywhere; 0: off
-thin_layer_depth: 0.0
-thin_layer_dry_depth: 5.0e-4

@@ -40,11 +40,13 @@ class ModelConfig:
     hard_ic_time: float = 0.05
     hard_ic_edge_width: float = 0.0
     time_warp: float = 0.0
+    hard_ic_form: str = "blend"
     dry_beyond_reach: bool = False
     reach_margin: float = 0.02
     reach_width: float = 0.005
 
     def __post_init__(self):
+        _require(self.hard_ic_form in ("blend", "logit"), f"model.hard_ic_form={self.hard_ic_form!r}: expected blend|logit")
         _require(isinstance(self.dry_beyond_reach, bool), f"model.dry_beyond_reach={self.dry_beyond_reach!r} must be true or false")
         for k in ("reach_margin", "reach_width"):
             _number("model", k, getattr(self, k))
@@ -126,8 +128,6 @@ class LossConfig:
     w_volume: float = 0.0
     causal_eps: float = 0.0
     causal_chunks: int = 16
-    thin_layer_depth: float = 0.0
-    thin_layer_dry_depth: float = 5e-4
 
     def __post_init__(self):
         for f in dataclasses.fields(self):

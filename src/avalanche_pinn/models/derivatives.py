@@ -101,17 +101,12 @@ def fields_2d(net, coords: torch.Tensor, strategy: str) -> sh2d.Fields2D:
     return sh2d.Fields2D(out[:, 0], out[:, 1], out[:, 2], h_x, h_y, h_t, u_x, u_y, u_t, v_x, v_y, v_t)
 
 
-def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strategy: str,
-                 thin_layer: tuple[float, float] | None = None) -> dict[str, torch.Tensor]:
-    """R_mass, R_x, R_y at coords (N, 3) = (x, y, t); outputs of net are (h, u, v).
-
-    `thin_layer` = (depth, dry_depth) in m adds the velocity residuals weighted by sh2d.thin_layer_weight
-    ('x_velocity', 'y_velocity'), which keep a thin sheet's velocity physical where R_x, R_y ~ h vanish."""
+def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strategy: str) -> dict[str, torch.Tensor]:
+    """R_mass, R_x, R_y at coords (N, 3) = (x, y, t); outputs of net are (h, u, v)."""
     if strategy not in STRATEGIES:
         raise ValueError(f"unknown derivative strategy {strategy!r}: expected one of {', '.join(STRATEGIES)}")
     if strategy != "per_flux":
-        fields = fields_2d(net, coords, strategy)
-        return _with_thin_layer(sh2d.residuals(fields, constants), fields, constants, thin_layer)
+        return sh2d.residuals(fields_2d(net, coords, strategy), constants)
     # The paper's way: every composite flux differentiated through the graph on its own.
     coords = coords.detach().requires_grad_(True)
     out = net(coords)
@@ -124,12 +119,4 @@ def residuals_2d(net, constants: sh2d.Constants2D, coords: torch.Tensor, strateg
         "x_t": g["hu"][:, 2], "x_div": g["huu_p"][:, 0] + g["huv"][:, 1],
         "y_t": g["hv"][:, 2], "y_div": g["huv"][:, 0] + g["hvv_p"][:, 1],
     }
-    return _with_thin_layer(sh2d.residuals(f, constants, divergences), f, constants, thin_layer)
-
-
-def _with_thin_layer(result, fields, constants, thin_layer):
-    if thin_layer is None:
-        return result
-    weight = sh2d.thin_layer_weight(fields.h, *thin_layer)
-    p_x, p_y = sh2d.velocity_residuals(fields, constants)
-    return {**result, "x_velocity": weight * p_x, "y_velocity": weight * p_y}
+    return sh2d.residuals(f, constants, divergences)

@@ -134,28 +134,6 @@ def residuals(f: Fields2D, c: Constants2D, divergences: dict[str, torch.Tensor] 
     return {"mass": d["mass_t"] + d["mass_div"], "x_momentum": r_x, "y_momentum": r_y}
 
 
-def velocity_residuals(f: Fields2D, c: Constants2D) -> tuple[torch.Tensor, torch.Tensor]:
-    """The momentum balance per unit depth (primitive form, regularized friction), (P_x, P_y):
-
-        P_x = u_t + u u_x + v u_y + g_z h_x - (g_x - (u / |U|) g_z tan(delta) - sgn(u_y) sin(phi) g_z h_y)
-
-    and likewise for y, so that R_x = h P_x + u R_mass exactly (tested). Unlike R_x it does not vanish with h: in a
-    thin sheet it still asks the velocity to obey friction and pressure."""
-    dir_x, dir_y = basal_direction(f.u, f.v, c)
-    friction = c.g_z * c.tan_delta
-    p_x = (f.u_t + f.u * f.u_x + f.v * f.u_y + c.g_z * f.h_x
-           - (c.g_x - dir_x * friction - smooth_sign(f.u_y, c.shear_smoothing) * c.sin_phi * c.g_z * f.h_y))
-    p_y = (f.v_t + f.u * f.v_x + f.v * f.v_y + c.g_z * f.h_y
-           - (c.g_y - dir_y * friction - smooth_sign(f.v_x, c.shear_smoothing) * c.sin_phi * c.g_z * f.h_x))
-    return p_x, p_y
-
-
-def thin_layer_weight(h: torch.Tensor, depth: float, dry_depth: float) -> torch.Tensor:
-    """depth h / (h + dry_depth): the weight of the velocity residuals, ~ depth in a thin sheet, -> 0 where dry
-    (h << dry_depth, where the velocity is undetermined), and negligible next to R_x ~ h P_x in the bulk (h >> depth)."""
-    return depth * h / (h + dry_depth)
-
-
 def composite_fluxes(h, u, v, c: Constants2D) -> dict[str, torch.Tensor]:
     """The conservative quantities the paper differentiates one by one."""
     pressure = 0.5 * c.g_z * h * h
