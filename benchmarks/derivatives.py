@@ -145,6 +145,37 @@ def run_interleaved(points_1d: int, points_2d: int, repeats: int, rounds: int, d
     return with_machine(frame, device)
 
 
+def run_profile(points_1d: int, repeats: int, device: torch.device) -> pd.DataFrame:
+    """Where a 1D training step's time goes (torch.profiler, self time per op, averaged over `repeats` steps) for
+    per_flux and forward+compile: matrix products (mm, addmm) against the rest (fused elementwise kernels, copies)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    cases, loss_of = problems(points_1d, 1000, device)
+    net, coords = cases[1]
+    rows = []
+    for label in ("per_flux", "forward+compile"):
+        fn = torch.compile(loss_of) if label == "forward+compile" else loss_of
+        strategy = "forward" if label == "forward+compile" else label
+
+        def step():
+            net.zero_grad(set_to_none=True)
+            fn(1, net, coords, strategy).backward()
+        time_steps(step, 2, device)  # compiles, warms up
+        with profile(activities=[ProfilerActivity.CPU]) as prof:
+            for _ in range(repeats):
+                step()
+        events = [e for e in prof.key_averages() if e.self_cpu_time_total > 0]
+        total = sum(e.self_cpu_time_total for e in events)
+        for e in sorted(events, key=lambda e: -e.self_cpu_time_total)[:12]:
+            rows.append({"strategy": label, "op": e.key[:60], "calls_per_step": e.count / repeats,
+                         "self_ms_per_step": e.self_cpu_time_total / 1000 / repeats,
+                         "share": e.self_cpu_time_total / total, "points": points_1d})
+        matmul = sum(e.self_cpu_time_total for e in events if e.key in ("aten::mm", "aten::addmm", "aten::bmm"))
+        print(f"1D {label}: {total / 1000 / repeats:.1f} ms/step profiled, matrix products "
+              f"{matmul / 1000 / repeats:.1f} ms ({matmul / total:.0%})", flush=True)
+    return with_machine(pd.DataFrame(rows), device)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--points-1d", type=int, default=20000)
@@ -157,8 +188,18 @@ def main() -> None:
     parser.add_argument("--interleave", type=int, default=0, metavar="ROUNDS",
                         help="time the strategies in ROUNDS alternating rounds of --repeats steps each and report "
                              "per-round speed-ups (derivatives_interleaved[_gpu].csv)")
+    parser.add_argument("--profile", action="store_true",
+                        help="profile the 1D per_flux and forward+compile steps by op (derivatives_profile_1d.csv)")
     args = parser.parse_args()
     device = torch.device("cuda" if args.gpu else "cpu")
+    if args.profile:
+        frame = run_profile(args.points_1d, args.repeats, device)
+        RESULTS.mkdir(parents=True, exist_ok=True)
+        out = RESULTS / f"derivatives_profile_1d{'_gpu' if args.gpu else ''}.csv"
+        frame.to_csv(out, index=False)
+        print(frame.drop(columns=["device", "threads"]).round(3).to_string(index=False))
+        print(f"wrote {out}")
+        return
     if args.interleave:
         frame = run_interleaved(args.points_1d, args.points_2d, args.repeats, args.interleave, device)
         RESULTS.mkdir(parents=True, exist_ok=True)

@@ -15,9 +15,6 @@ hard_ic_time: 0.05
 # The sharp wall has zero gradient wherever autograd sees it, so the network would feel no pressure at the rim.
 # 0: the sharp cylinder (strips ignore it: their parabola is continuous)
 hard_ic_edge_width: 0.0
-# 2D with hard_ic: blend (the formula above) | logit: h = H0 softplus(s0 + tau N_h), s0 the softplus pre-image of
-# h0 / H0 (floored at 1e-6): the network adds to the pile instead of having to reproduce it, rim included, at t = 0
-hard_ic_form: blend
 # t_c > 0: the network sees T(t) = t_max log(1 + t/t_c) / log(1 + t_max/t_c) instead of t (scene time units), so a
 # stiff early transient lasting a few t_c gets a fair share of the input range; 0: plain t (the paper)
 time_warp: 0.0

@@ -40,13 +40,11 @@ class ModelConfig:
     hard_ic_time: float = 0.05
     hard_ic_edge_width: float = 0.0
     time_warp: float = 0.0
-    hard_ic_form: str = "blend"
     dry_beyond_reach: bool = False
     reach_margin: float = 0.02
     reach_width: float = 0.005
 
     def __post_init__(self):
-        _require(self.hard_ic_form in ("blend", "logit"), f"model.hard_ic_form={self.hard_ic_form!r}: expected blend|logit")
         _require(isinstance(self.dry_beyond_reach, bool), f"model.dry_beyond_reach={self.dry_beyond_reach!r} must be true or false")
         for k in ("reach_margin", "reach_width"):
             _number("model", k, getattr(self, k))

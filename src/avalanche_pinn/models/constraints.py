@@ -10,47 +10,25 @@ from __future__ import annotations
 
 import torch
 from torch import nn
-import torch.nn.functional as F
 
 
 class HardInitialCondition(nn.Module):
-    """form='blend': the formula above. form='logit' (2D, with a raw h output of the network): the network adds to
-    the initial depth's softplus pre-image instead of replacing it,
-
-        h = D softplus(s0(x, y) + tau(t) N_h),   s0 = softplus^-1(max(h0 / D, dry_floor)),   D = depth_scale,
-
-    so N_h at t = 0 is free (under 'blend' it must equal h0, rim included, or h_t ~ (N_h - h0) / t_s is huge) and
-    the dry state sits far below the wet one (s0 = -13.8 for dry_floor = 1e-6) instead of at a softplus tail."""
-
-    def __init__(self, net: nn.Module, scene, time_scale: float, edge_width: float = 0.0, form: str = "blend",
-                 depth_scale: float = 1.0, dry_floor: float = 1e-6) -> None:
+    def __init__(self, net: nn.Module, scene, time_scale: float, edge_width: float = 0.0) -> None:
         super().__init__()
-        if form not in ("blend", "logit"):
-            raise ValueError(f"unknown hard IC form {form!r}: expected 'blend' or 'logit'")
         self.net = net
         self.scene = scene
         self.time_scale = float(time_scale)
-        self.form = form
-        self.depth_scale = float(depth_scale)
-        self.dry_floor = float(dry_floor)
         # 2D piles: the cylinder's wall smoothed over edge_width (m) so its pressure gradient is visible (see
         # Scene2D.initial_depth); 0 keeps the scene's own initial depth
         self._h0_kwargs = {"edge_width": float(edge_width)} if edge_width > 0 else {}
         self.outputs = net.outputs
         self.layers = net.layers  # for weight histograms
 
-    def _initial_value(self, space) -> torch.Tensor:
-        """h0 (blend) or its softplus pre-image s0 (logit) at the spatial coordinates."""
-        h0 = self.scene.initial_depth(*space, **self._h0_kwargs)
-        if self.form == "blend":
-            return h0
-        return torch.log(torch.expm1((h0 / self.depth_scale).clamp_min(self.dry_floor)))
-
     def _initial(self, coords: torch.Tensor):
-        """h0 (or s0) and its spatial derivatives (no parameters involved: a small separate graph)."""
+        """h0 and its spatial derivatives (no parameters involved: a small separate graph)."""
         with torch.enable_grad():  # also under no_grad (evaluation of the tangents)
             space = [coords[:, i].detach().requires_grad_(True) for i in range(coords.shape[1] - 1)]
-            h0 = self._initial_value(space).to(coords.dtype)
+            h0 = self.scene.initial_depth(*space, **self._h0_kwargs).to(coords.dtype)
             grads = torch.autograd.grad(h0.sum(), space, allow_unused=True)
         grads = [torch.zeros_like(s) if g is None else g for g, s in zip(grads, space)]
         return h0.detach(), grads
@@ -66,10 +44,9 @@ class HardInitialCondition(nn.Module):
         if "h" in self.outputs:
             k = self.outputs.index("h")
             # differentiable in coords, so reverse-mode residuals see h0's slope too
-            h0 = self._initial_value([coords[:, i] for i in range(coords.shape[1] - 1)]).to(coords.dtype)[:, None]
-            h = (out[:, k : k + 1] + (1.0 - tau) * h0 if self.form == "blend"
-                 else self.depth_scale * F.softplus(h0 + out[:, k : k + 1]))
-            out = torch.cat([out[:, :k], h, out[:, k + 1 :]], dim=1)
+            h0 = self.scene.initial_depth(*[coords[:, i] for i in range(coords.shape[1] - 1)], **self._h0_kwargs)
+            h0 = h0.to(coords.dtype)
+            out = torch.cat([out[:, :k], out[:, k : k + 1] + (1.0 - tau) * h0[:, None], out[:, k + 1 :]], dim=1)
         return out
 
     def forward_with_tangents(self, coords: torch.Tensor):
@@ -82,15 +59,9 @@ class HardInitialCondition(nn.Module):
             k = self.outputs.index("h")
             h0, grads = self._initial(coords)
             h0 = h0[:, None]
-            if self.form == "blend":
-                h = out[:, k : k + 1] + (1.0 - tau) * h0
-                column = tangents[..., k : k + 1] + torch.stack([(1.0 - tau) * g[:, None] for g in grads] + [-dtau * h0])
-            else:  # h = D softplus(z), z = s0 + tau N_h: dh = D sigmoid(z) dz
-                z = h0 + out[:, k : k + 1]
-                h = self.depth_scale * F.softplus(z)
-                dz = tangents[..., k : k + 1] + torch.stack([g[:, None] for g in grads] + [torch.zeros_like(h0)])
-                column = self.depth_scale * torch.sigmoid(z) * dz
-            out = torch.cat([out[:, :k], h, out[:, k + 1 :]], dim=1)
+            out = torch.cat([out[:, :k], out[:, k : k + 1] + (1.0 - tau) * h0, out[:, k + 1 :]], dim=1)
+            extra = [(1.0 - tau) * g[:, None] for g in grads] + [-dtau * h0]
+            column = tangents[..., k : k + 1] + torch.stack(extra)
             tangents = torch.cat([tangents[..., :k], column, tangents[..., k + 1 :]], dim=-1)
         return out, tangents
 

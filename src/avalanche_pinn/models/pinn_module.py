@@ -32,16 +32,12 @@ class PINNModule(L.LightningModule):
         self.scene = scene
         outputs = getattr(scene, "outputs", ("h", "u", "v"))  # 2D scenes always learn (h, u, v)
         scale = None
-        # the logit hard IC (2D) applies softplus and the depth scale itself, to the network's raw h output
-        logit_ic = (bool(model_cfg.get("hard_ic", False)) and scene.dimension == 2
-                    and model_cfg.get("hard_ic_form", "blend") == "logit")
         if model_cfg.get("output_scaling", "none") == "scene" and scene.dimension == 2:
             velocity = math.sqrt(scene.g_z * scene.H0)  # gravity-wave speed of the initial mass
-            scale = [(1.0 if logit_ic else scene.H0) if name == "h" else velocity for name in outputs]
+            scale = [scene.H0 if name == "h" else velocity for name in outputs]
         self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
-                       "none" if logit_ic else str(model_cfg.get("h_transform", "none")), output_scale=scale,
-                       # the logit IC starts dry by itself (s0 = -13.8 where h0 = 0): a bias would shift the pile too
-                       h_bias_init=0.0 if logit_ic else float(model_cfg.get("h_bias_init", 0.0)),
+                       str(model_cfg.get("h_transform", "none")), output_scale=scale,
+                       h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
                        time_warp=float(model_cfg.get("time_warp", 0.0)))
         self._warped_time = self.net.warped_time  # the bare network's time warp (self.net may wrap it below)
         if bool(model_cfg.get("dry_beyond_reach", False)) and scene.dimension == 2:
@@ -50,8 +46,7 @@ class PINNModule(L.LightningModule):
         self.hard_ic = bool(model_cfg.get("hard_ic", False))
         edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if (self.hard_ic and scene.dimension == 2) else 0.0
         if self.hard_ic:
-            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge,
-                                            "logit" if logit_ic else "blend", scene.H0 if logit_ic else 1.0)
+            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge)
         # the volume the PDE conserves: that of the initial depth the network starts from
         self.initial_volume = scene.initial_volume(edge) if scene.dimension == 2 else None
         self.volume_cell_area: float | None = None  # the volume term's quadrature weight (datamodule, fit start)
