@@ -92,14 +92,20 @@ def sheet_diagnostics(h: np.ndarray, t: np.ndarray, threshold: float) -> dict[st
 
 def early_diagnostics(scene, fields) -> dict[str, float]:
     """At t = 0.05 s: the share of the mass beyond the front-speed bound r(t) (data/envelope.py; physically none
-    can be there), the volume ratio and the centroid's downslope position (the reference's stays near 0)."""
+    can be there), the volume in the ring just outside the initial footprint, the volume ratio and the centroid's
+    downslope position (the reference's stays near 0)."""
     x, y, t, h = fields["x"], fields["y"], fields["t"], fields["h"]
     k = int(np.argmin(np.abs(t - 0.05)))
     X, Y = np.meshgrid(x, y, indexing="ij")
     beyond = distance_beyond_footprint(scene, X, Y) > kinematic_reach(scene, t[k])
     mass = h[k].sum()
+    d = distance_beyond_footprint(scene, X, Y)
+    cell, v0 = (x[1] - x[0]) * (y[1] - y[0]), scene.initial_volume()
     return {"mass_beyond_reach_0.05s": float(h[k][beyond].sum() / mass),
-            "volume_ratio_0.05s": float(mass * (x[1] - x[0]) * (y[1] - y[0]) / scene.initial_volume()),
+            # the ring just outside the initial footprint (0 < d < R0), in units of V0: where the collapse puts
+            # its material first
+            "ring_volume_share_0.05s": float(h[k][(d > 0) & (d < scene.R0)].sum() * cell / v0),
+            "volume_ratio_0.05s": float(mass * cell / v0),
             "centroid_x_0.05s": float((h[k] * X).sum() / mass)}
 
 
