@@ -24,6 +24,9 @@ def test_tiny_c4_run_writes_every_output(tmp_path):
                 "area_excess_pct", "volume_ratio_final"):
         assert np.isfinite(on_disk[key]), key
     assert on_disk["wetted_area_ref_final_m2"] > 0.01
+    # min / max over the snapshots of the time series' volume ratio
+    ratios = pd.read_csv(tmp_path / "time_series.csv")["volume_ratio"]
+    assert on_disk["volume_ratio_min"] == pytest.approx(ratios.min()) and on_disk["volume_ratio_max"] == pytest.approx(ratios.max())
     fields = np.load(tmp_path / "fields.npz")
     nt, nx, ny = len(fields["t"]), len(fields["x"]), len(fields["y"])
     assert (nx, ny) == (60, 40)

@@ -58,6 +58,8 @@ def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndar
         "area_excess_pct": 100.0 * (area_p - area_r) / area_r if area_r > 0 else float("nan"),
         "volume_ratio_final": float(diag_p["volume"][-1] / v0),
         "volume_ratio_min": float(np.min(diag_p["volume"] / v0)),
+        # a volume bar is one-sided; mass created (an early film, README) shows only here
+        "volume_ratio_max": float(np.max(diag_p["volume"] / v0)),
         "h_max_final_m": float(diag_p["h_max"][-1]),
         "mean_speed_peak_m_s": float(np.max(diag_p["mean_speed"])),
         "mean_speed_ref_peak_m_s": float(np.max(diag_r["mean_speed"])),
@@ -84,4 +86,5 @@ class Evaluator2D:
     def __call__(self, net) -> dict[str, float]:
         pred = predict_on_grid(net, self.ref.x, self.ref.y, self.ref.t)
         scalars, _ = compare(pred, self.ref, self.scene)
-        return {k: scalars[k] for k in ("rmse_h_global_m", "iou_mean", "volume_ratio_final", "volume_ratio_min")}
+        return {k: scalars[k] for k in ("rmse_h_global_m", "iou_mean", "volume_ratio_final", "volume_ratio_min",
+                                    "volume_ratio_max")}
