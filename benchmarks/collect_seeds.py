@@ -54,6 +54,7 @@ RUNS = {
     "data_free model.dry_beyond_reach=true loss.thin_layer_depth=0.02 (commit d349a72, removed; seeds 0, 1)":
         [f"outputs/s6_drythin/seed{s}" for s in range(2)],
     "data_free model.dry_beyond_reach=true loss.w_volume=1 (seeds 0, 1)": [f"outputs/s6_dryvol1/seed{s}" for s in range(2)],
+    "data_free model.dry_beyond_reach=true data.volume_times=16 (seeds 0, 1)": [f"outputs/s6_dryvt16/seed{s}" for s in range(2)],
     "data_free model.dry_beyond_reach=true loss.mass_weight=10 (the mass residual squared x 10; never committed, removed; seeds 0, 1)":
         [f"outputs/s6_drymass10/seed{s}" for s in range(2)],
 }
