@@ -22,7 +22,8 @@ time_warp: 0.0
 h_bias_init: 0.0
 # 2D: the depth output multiplied by sigmoid((r(t) + reach_margin - d) / reach_width), d the distance to the initial
 # footprint and r(t) = 2 sqrt(g_z H0) t + g_x t^2 / 2 the front-speed bound (the kinematic collocation region's): no
-# material beyond where material can be. Stops a data-free network parking a thin film there early (README)
+# material beyond where material can be. Removes the film a data-free C4 network parks there early, but the volume
+# then falls short and the footprint is no better (README): off
 dry_beyond_reach: false
 reach_margin: 0.02   # m
 reach_width: 0.005   # m

@@ -11,6 +11,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..data.envelope import distance_beyond_footprint, kinematic_reach
+
 
 class HardInitialCondition(nn.Module):
     def __init__(self, net: nn.Module, scene, time_scale: float, edge_width: float = 0.0) -> None:
@@ -77,20 +79,18 @@ class KinematicDryMask(nn.Module):
     d the signed distance to the initial footprint (data/envelope.py: the same bound the kinematic collocation
     region uses). No material can be beyond r(t) (the frictionless dam-break front, freely accelerated downslope), so
     this costs the true solution nothing; what it removes is the thin film a data-free 2D network otherwise parks
-    there in the first 0.1 s (18-28 % of the C4 mass at t = 0.05 s, where few collocation points watch and a film's
-    residuals, which scale with h, are tiny). Velocities are left free (they are undetermined where h = 0).
-    Wraps the bare network; HardInitialCondition wraps this, so t = 0 stays exact.
+    there in the first 0.1 s (17-31 % of the C4 mass at t = 0.05 s). Measured on C4 it does remove it, but the
+    volume then falls short and the footprint is no better (README), so it is off by default. Velocities are left
+    free (they are undetermined where h = 0). Wraps the bare network; HardInitialCondition wraps this, so t = 0
+    stays exact.
     """
 
     def __init__(self, net: nn.Module, scene, margin: float, width: float) -> None:
         super().__init__()
-        from ..data.envelope import distance_beyond_footprint, kinematic_reach
-
         self.net = net
         self.scene = scene
         self.margin = float(margin)
         self.width = float(width)
-        self._reach, self._distance = kinematic_reach, distance_beyond_footprint
         self.outputs = net.outputs
         self.layers = net.layers  # for weight histograms
         self._k = self.outputs.index("h")
@@ -98,7 +98,7 @@ class KinematicDryMask(nn.Module):
     def mask(self, coords: torch.Tensor) -> torch.Tensor:
         """chi at coords (N, 3), differentiable in coords."""
         x, y, t = coords[:, 0], coords[:, 1], coords[:, 2]
-        gap = self._reach(self.scene, t) + self.margin - self._distance(self.scene, x, y)
+        gap = kinematic_reach(self.scene, t) + self.margin - distance_beyond_footprint(self.scene, x, y)
         return torch.sigmoid(gap / self.width)
 
     def _with_h_scaled(self, out: torch.Tensor, chi: torch.Tensor) -> torch.Tensor:
