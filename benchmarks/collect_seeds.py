@@ -57,6 +57,8 @@ RUNS = {
     # the first 0.1 s alone: + case.t_max=0.1 case.profile_times_s=[0,0.05,0.1] case.contour_times_s=[0,0.05,0.1]
     "data_free case.t_max=0.1 (the first 0.1 s alone; seeds 0, 1)": [f"outputs/s6_win01/seed{s}" for s in range(2)],
     "data_free model.h_bias_init=-11 (seeds 0, 1)": [f"outputs/s6_bias11/seed{s}" for s in range(2)],
+    "data_free loss.volume_within_reach=true": [f"outputs/s6_volreach/seed{s}" for s in range(2)]
+        + [f"outputs/s6_volreach23/seed{s}" for s in (2, 3)],
     "data_free model.dry_beyond_reach=true data.volume_times=16 (seeds 0, 1)": [f"outputs/s6_dryvt16/seed{s}" for s in range(2)],
     "data_free model.dry_beyond_reach=true loss.mass_weight=10 (the mass residual squared x 10; never committed, removed; seeds 0, 1)":
         [f"outputs/s6_drymass10/seed{s}" for s in range(2)],

@@ -58,6 +58,7 @@ def test_every_case_file_composes():
         ("+model.colour=red", "unknown key(s) in model"),
         ("model.reach_width=0", "model.reach_width=0 must be > 0"),
         ("model.reach_margin=-0.01", "model.reach_margin=-0.01 must be >= 0"),
+        ("loss.volume_within_reach=sometimes", "loss.volume_within_reach='sometimes' must be true or false"),
         ("model.dry_beyond_reach=maybe", "model.dry_beyond_reach='maybe' must be true or false"),
     ],
 )

@@ -316,3 +316,42 @@ def test_kinematic_dry_mask_residuals_agree_across_derivative_strategies():
             torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)
 
 
+
+
+def test_volume_within_reach_counts_only_the_depth_inside_the_front_bound():
+    """loss.volume_within_reach: a uniform film of depth c contributes c * cell * (cells inside r(t) + 2 cm) only."""
+    from types import SimpleNamespace
+
+    from omegaconf import OmegaConf
+    from torch import nn
+
+    from avalanche_pinn.data.envelope import distance_beyond_footprint, kinematic_reach
+    from avalanche_pinn.models.pinn_module import PINNModule
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    class Film(nn.Module):
+        outputs = ["h", "u", "v"]
+
+        def forward(self, coords):
+            return torch.cat([torch.full_like(coords[:, :1], 1e-3), torch.zeros_like(coords[:, :2])], dim=1)
+
+    cfg = compose(["experiment=data_free", "loss.volume_within_reach=true"])
+    scene = build_scene(cfg.case)
+    c = lambda node: OmegaConf.to_container(node)
+    module = PINNModule(scene, c(cfg.model), c(cfg.physics), c(cfg.loss), c(cfg.optim), 10)
+    module.net, module.weights["pde"] = Film(), 0.0
+    xs, ys = torch.linspace(-0.39, 0.79, 60), torch.linspace(-0.39, 0.39, 40)
+    X, Y = torch.meshgrid(xs, ys, indexing="ij")
+    times = torch.tensor([0.05, 0.5])
+    grid = torch.stack([torch.stack([X.flatten(), Y.flatten(), torch.full((X.numel(),), float(t))], 1) for t in times])
+    module.volume_cell_area = float((xs[1] - xs[0]) * (ys[1] - ys[0]))
+    points = SimpleNamespace(collocation=grid[0], ic=None, bc=None, data=None, volume=grid)
+    inside = [(distance_beyond_footprint(scene, X, Y) <= kinematic_reach(scene, float(t)) + 0.02).sum() for t in times]
+    volumes = torch.tensor([1e-3 * module.volume_cell_area * float(n) for n in inside])
+    expected = ((volumes - module.initial_volume) / module.initial_volume).square().mean()
+    assert inside[0] < X.numel() == inside[1]  # the bound cuts at 0.05 s and covers the domain by 0.5 s
+    torch.testing.assert_close(module.loss_terms(points)["volume"], expected.to(torch.float32), rtol=1e-5, atol=0)
+    module.volume_within_reach = False  # the whole film counts
+    full = ((1e-3 * module.volume_cell_area * X.numel() - module.initial_volume) / module.initial_volume) ** 2
+    assert float(module.loss_terms(points)["volume"]) == pytest.approx(full, rel=1e-5)

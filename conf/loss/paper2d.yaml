@@ -9,3 +9,6 @@ w_volume: 0.0
 # time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
 causal_eps: 0.0
 causal_chunks: 16
+# 2D: the volume term counts only the depth within the front-speed bound r(t) + 2 cm of the initial footprint
+# (data/envelope.py), so a film beyond it cannot stand in for mass the pile has lost
+volume_within_reach: false

@@ -126,9 +126,14 @@ class LossConfig:
     w_volume: float = 0.0
     causal_eps: float = 0.0
     causal_chunks: int = 16
+    volume_within_reach: bool = False
 
     def __post_init__(self):
+        _require(isinstance(self.volume_within_reach, bool),
+                 f"loss.volume_within_reach={self.volume_within_reach!r} must be true or false")
         for f in dataclasses.fields(self):
+            if f.name == "volume_within_reach":
+                continue
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
         _number("loss", "causal_chunks", self.causal_chunks, int)

@@ -13,6 +13,7 @@ import time
 import lightning as L
 import torch
 
+from ..data.envelope import distance_beyond_footprint, kinematic_reach
 from ..physics.sh2d import Constants2D
 from . import derivatives
 from .causal import causal_loss
@@ -61,6 +62,9 @@ class PINNModule(L.LightningModule):
                                                     float(physics_cfg["shear_smoothing"]),
                                                     str(physics_cfg.get("friction_law", "regularized")))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
+        # 2D: the volume term counts only the depth inside the front-speed bound (data/envelope.py) plus a margin
+        self.volume_within_reach = bool(loss_cfg.get("volume_within_reach", False)) and scene.dimension == 2
+        self.volume_reach_margin = 0.02
         # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
         self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
@@ -155,6 +159,13 @@ class PINNModule(L.LightningModule):
             h = self.net(points.volume.reshape(-1, dim))[:, outputs.index("h")].reshape(n_times, n_cells)
             if self.volume_cell_area is None:
                 raise RuntimeError("the volume term needs volume_cell_area (set at fit start, or by pipeline.load_run)")
+            if self.volume_within_reach:
+                # only the material inside the front-speed bound counts: a film beyond it (where no material can
+                # be) then cannot stand in for mass the pile has lost
+                where = points.volume.reshape(-1, dim)
+                inside = (distance_beyond_footprint(self.scene, where[:, 0], where[:, 1])
+                          <= kinematic_reach(self.scene, where[:, 2]) + self.volume_reach_margin)
+                h = h * inside.reshape(n_times, n_cells).to(h.dtype)
             volume = h.sum(dim=1) * self.volume_cell_area
             terms["volume"] = ((volume - self.initial_volume) / self.initial_volume).square().mean()
         return terms
