@@ -23,6 +23,13 @@ from avalanche_pinn.scenes import build_scene
 BANDS = ((0.0, 0.02), (0.02, 0.1), (0.1, 0.3), (0.3, 1.0))
 
 RESULTS = Path("benchmarks/results")
+
+
+def seeds(folder: str, *numbers: int) -> list[str]:
+    """outputs/<folder>/seed<S> for each seed (the single runs of sessions 5 and 6); seeds 0-3 by default."""
+    return [f"outputs/{folder}/seed{s}" for s in (numbers or range(4))]
+
+
 RUNS = {
     # variant: run folders (outputs/<name> single runs; multirun/restarts_c4*/<job> seed sweeps
     # `python train.py -m experiment=data_free data.n_collocation=8000 [loss.w_data=50] seed=0,1,2,3
@@ -43,25 +50,25 @@ RUNS = {
     "data_free (8,000 points) loss.depth_scale_chunks=16 (removed)": ["multirun/df_depth_a/0", "multirun/df_depth_b/0"],
     # the 16,000-point preset, seeds 0-3, two at a time: `python train.py experiment=data_free seed=S <overrides>
     # hydra.run.dir=outputs/s1_<name>/seedS`
-    "data_free data.residual_pool=4 (residual-based resampling)": [f"outputs/s1_rad/seed{s}" for s in range(4)],
+    "data_free data.residual_pool=4 (residual-based resampling)": seeds("s1_rad"),
     "data_free data.volume_time_distribution=log data.volume_grid_jitter=true (commit 2888f24, removed)":
-        [f"outputs/s1_vollog/seed{s}" for s in range(4)],
-    "data_free model.hard_ic_edge_width=0.01": [f"outputs/s1_edge10/seed{s}" for s in range(4)],
-    "data_free physics.velocity_smoothing=0.05": [f"outputs/s1_vs50/seed{s}" for s in range(4)],
-    "data_free model.width=128 (seeds 0, 1)": [f"outputs/s1_w128/seed{s}" for s in range(2)],
+        seeds("s1_vollog"),
+    "data_free model.hard_ic_edge_width=0.01": seeds("s1_edge10"),
+    "data_free physics.velocity_smoothing=0.05": seeds("s1_vs50"),
+    "data_free model.width=128 (seeds 0, 1)": seeds("s1_w128", 0, 1),
     # session 6, the same way (hydra.run.dir=outputs/s6_<name>/seedS)
-    "data_free model.dry_beyond_reach=true": [f"outputs/s6_dry/seed{s}" for s in range(4)],
+    "data_free model.dry_beyond_reach=true": seeds("s6_dry"),
     "data_free model.dry_beyond_reach=true loss.thin_layer_depth=0.02 (commit d349a72, removed; seeds 0, 1)":
-        [f"outputs/s6_drythin/seed{s}" for s in range(2)],
-    "data_free model.dry_beyond_reach=true loss.w_volume=1 (seeds 0, 1)": [f"outputs/s6_dryvol1/seed{s}" for s in range(2)],
+        seeds("s6_drythin", 0, 1),
+    "data_free model.dry_beyond_reach=true loss.w_volume=1 (seeds 0, 1)": seeds("s6_dryvol1", 0, 1),
     # the first 0.1 s alone: + case.t_max=0.1 case.profile_times_s=[0,0.05,0.1] case.contour_times_s=[0,0.05,0.1]
-    "data_free case.t_max=0.1 (the first 0.1 s alone; seeds 0, 1)": [f"outputs/s6_win01/seed{s}" for s in range(2)],
-    "data_free model.h_bias_init=-11 (seeds 0, 1)": [f"outputs/s6_bias11/seed{s}" for s in range(2)],
-    "data_free loss.volume_within_reach=true": [f"outputs/s6_volreach/seed{s}" for s in range(2)]
-        + [f"outputs/s6_volreach23/seed{s}" for s in (2, 3)],
-    "data_free model.dry_beyond_reach=true data.volume_times=16 (seeds 0, 1)": [f"outputs/s6_dryvt16/seed{s}" for s in range(2)],
+    "data_free case.t_max=0.1 (the first 0.1 s alone; seeds 0, 1)": seeds("s6_win01", 0, 1),
+    "data_free model.h_bias_init=-11 (seeds 0, 1)": seeds("s6_bias11", 0, 1),
+    "data_free loss.volume_within_reach=true": seeds("s6_volreach", 0, 1)
+        + seeds("s6_volreach23", 2, 3),
+    "data_free model.dry_beyond_reach=true data.volume_times=16 (seeds 0, 1)": seeds("s6_dryvt16", 0, 1),
     "data_free model.dry_beyond_reach=true loss.mass_weight=10 (the mass residual squared x 10; never committed, removed; seeds 0, 1)":
-        [f"outputs/s6_drymass10/seed{s}" for s in range(2)],
+        seeds("s6_drymass10", 0, 1),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s")

@@ -192,28 +192,24 @@ def main() -> None:
                         help="profile the 1D per_flux and forward+compile steps by op (derivatives_profile_1d.csv)")
     args = parser.parse_args()
     device = torch.device("cuda" if args.gpu else "cpu")
+    suffix = "_gpu" if args.gpu else ""
     if args.profile:
         frame = run_profile(args.points_1d, args.repeats, device)
-        RESULTS.mkdir(parents=True, exist_ok=True)
-        out = RESULTS / f"derivatives_profile_1d{'_gpu' if args.gpu else ''}.csv"
-        frame.to_csv(out, index=False)
-        print(frame.drop(columns=["device", "threads"]).round(3).to_string(index=False))
-        print(f"wrote {out}")
-        return
-    if args.interleave:
-        frame = run_interleaved(args.points_1d, args.points_2d, args.repeats, args.interleave, device)
-        RESULTS.mkdir(parents=True, exist_ok=True)
-        out = RESULTS / f"derivatives_interleaved{'_gpu' if args.gpu else ''}.csv"
-        frame.to_csv(out, index=False)
-        print(frame.to_string(index=False))
-        print(f"wrote {out}")
-        return
-    frame = run(args.points_1d, args.points_2d, args.repeats, device, tuple(args.compile_modes))
+        write(frame, f"derivatives_profile_1d{suffix}", frame.drop(columns=["device", "threads"]).round(3))
+    elif args.interleave:
+        write(run_interleaved(args.points_1d, args.points_2d, args.repeats, args.interleave, device),
+              f"derivatives_interleaved{suffix}")
+    else:
+        stem = "derivatives" if args.compile_modes == ["default"] else "derivatives_compile_modes"
+        write(run(args.points_1d, args.points_2d, args.repeats, device, tuple(args.compile_modes)), stem + suffix)
+
+
+def write(frame: pd.DataFrame, stem: str, shown: pd.DataFrame | None = None) -> None:
+    """benchmarks/results/<stem>.csv, and the table on stdout."""
     RESULTS.mkdir(parents=True, exist_ok=True)
-    stem = "derivatives" if args.compile_modes == ["default"] else "derivatives_compile_modes"
-    out = RESULTS / f"{stem}{'_gpu' if args.gpu else ''}.csv"
+    out = RESULTS / f"{stem}.csv"
     frame.to_csv(out, index=False)
-    print(frame.to_string(index=False))
+    print((frame if shown is None else shown).to_string(index=False))
     print(f"wrote {out}")
 
 

@@ -10,6 +10,17 @@ from avalanche_pinn.models import derivatives
 from avalanche_pinn.models.mlp import MLP
 from avalanche_pinn.physics import sh2d
 
+
+def assert_tangents_match_reverse_mode(net, coords: torch.Tensor) -> None:
+    """net.forward_with_tangents gives the outputs of net(coords) and their input Jacobian (reverse mode)."""
+    coords = coords.detach().requires_grad_(True)
+    value, tangents = net.forward_with_tangents(coords)
+    reverse = net(coords)
+    torch.testing.assert_close(value, reverse)
+    for k in range(reverse.shape[1]):
+        (jac,) = torch.autograd.grad(reverse[:, k].sum(), coords, retain_graph=True)
+        torch.testing.assert_close(tangents[:, :, k].t(), jac)
+
 C = sh2d.Constants2D(g_x=9.81 * math.sin(0.26), g_y=0.0, g_z=9.81 * math.cos(0.26), tan_delta=math.tan(0.49),
                      sin_phi=math.sin(0.42), velocity_smoothing=1e-9, shear_smoothing=1e-9)
 
@@ -182,13 +193,7 @@ def test_hard_initial_condition_is_exact_and_its_tangents_match_autograd(case):
     for k, name in enumerate(outputs):
         if name != "h":
             assert float(out[:, k].abs().max()) == 0.0
-    coords.requires_grad_(True)
-    value, tangents = net.forward_with_tangents(coords)
-    reverse = net(coords)
-    torch.testing.assert_close(value, reverse)
-    for k in range(len(outputs)):
-        (jac,) = torch.autograd.grad(reverse[:, k].sum(), coords, retain_graph=True)
-        torch.testing.assert_close(tangents[:, :, k].t(), jac)
+    assert_tangents_match_reverse_mode(net, coords)
 
 
 def test_smoothed_pile_rim_has_the_analytic_slope_volume_and_tangents():
@@ -246,13 +251,7 @@ def test_time_warp_keeps_the_window_and_its_tangents_match_autograd(hard_ic):
     if hard_ic:
         net = HardInitialCondition(net, scene, 0.01, edge_width=0.005)
     lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
-    coords = (lo + (hi - lo) * torch.rand(50, 3, dtype=torch.float64)).requires_grad_(True)
-    value, tangents = net.forward_with_tangents(coords)
-    reverse = net(coords)
-    torch.testing.assert_close(value, reverse)
-    for k in range(3):
-        (jac,) = torch.autograd.grad(reverse[:, k].sum(), coords, retain_graph=True)
-        torch.testing.assert_close(tangents[:, :, k].t(), jac)
+    assert_tangents_match_reverse_mode(net, lo + (hi - lo) * torch.rand(50, 3, dtype=torch.float64))
 
 
 @pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
@@ -289,13 +288,7 @@ def test_kinematic_dry_mask_zeroes_h_beyond_the_front_bound_and_keeps_t0_exact(c
     at_zero[:, 2] = 0
     h0 = scene.initial_depth(at_zero[:, 0], at_zero[:, 1], **({"edge_width": 0.005} if case == "c4" else {}))
     torch.testing.assert_close(net(at_zero)[:, 0], h0)
-    pts.requires_grad_(True)
-    value, tangents = net.forward_with_tangents(pts)
-    reverse = net(pts)
-    torch.testing.assert_close(value, reverse)
-    for k in range(3):
-        (jac,) = torch.autograd.grad(reverse[:, k].sum(), pts, retain_graph=True)
-        torch.testing.assert_close(tangents[:, :, k].t(), jac)
+    assert_tangents_match_reverse_mode(net, pts)
 
 
 def test_kinematic_dry_mask_residuals_agree_across_derivative_strategies():

@@ -131,9 +131,7 @@ class LossConfig:
     def __post_init__(self):
         _require(isinstance(self.volume_within_reach, bool),
                  f"loss.volume_within_reach={self.volume_within_reach!r} must be true or false")
-        for f in dataclasses.fields(self):
-            if f.name == "volume_within_reach":
-                continue
+        for f in (f for f in dataclasses.fields(self) if f.type != "bool"):  # the numeric keys
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
         _number("loss", "causal_chunks", self.causal_chunks, int)

@@ -14,6 +14,11 @@ from torch import nn
 from ..data.envelope import distance_beyond_footprint, kinematic_reach
 
 
+def with_column(values: torch.Tensor, k: int, column: torch.Tensor) -> torch.Tensor:
+    """values (..., m) with its last-axis column k replaced by column (..., 1), out of place (autograd-safe)."""
+    return torch.cat([values[..., :k], column, values[..., k + 1 :]], dim=-1)
+
+
 class HardInitialCondition(nn.Module):
     def __init__(self, net: nn.Module, scene, time_scale: float, edge_width: float = 0.0) -> None:
         super().__init__()
@@ -48,7 +53,7 @@ class HardInitialCondition(nn.Module):
             # differentiable in coords, so reverse-mode residuals see h0's slope too
             h0 = self.scene.initial_depth(*[coords[:, i] for i in range(coords.shape[1] - 1)], **self._h0_kwargs)
             h0 = h0.to(coords.dtype)
-            out = torch.cat([out[:, :k], out[:, k : k + 1] + (1.0 - tau) * h0[:, None], out[:, k + 1 :]], dim=1)
+            out = with_column(out, k, out[:, k : k + 1] + (1.0 - tau) * h0[:, None])
         return out
 
     def forward_with_tangents(self, coords: torch.Tensor):
@@ -61,10 +66,10 @@ class HardInitialCondition(nn.Module):
             k = self.outputs.index("h")
             h0, grads = self._initial(coords)
             h0 = h0[:, None]
-            out = torch.cat([out[:, :k], out[:, k : k + 1] + (1.0 - tau) * h0, out[:, k + 1 :]], dim=1)
+            out = with_column(out, k, out[:, k : k + 1] + (1.0 - tau) * h0)
             extra = [(1.0 - tau) * g[:, None] for g in grads] + [-dtau * h0]
             column = tangents[..., k : k + 1] + torch.stack(extra)
-            tangents = torch.cat([tangents[..., :k], column, tangents[..., k + 1 :]], dim=-1)
+            tangents = with_column(tangents, k, column)
         return out, tangents
 
     def n_parameters(self) -> int:
@@ -101,12 +106,9 @@ class KinematicDryMask(nn.Module):
         gap = kinematic_reach(self.scene, t) + self.margin - distance_beyond_footprint(self.scene, x, y)
         return torch.sigmoid(gap / self.width)
 
-    def _with_h_scaled(self, out: torch.Tensor, chi: torch.Tensor) -> torch.Tensor:
-        k = self._k
-        return torch.cat([out[:, :k], out[:, k : k + 1] * chi[:, None], out[:, k + 1 :]], dim=1)
-
     def forward(self, coords: torch.Tensor) -> torch.Tensor:
-        return self._with_h_scaled(self.net(coords), self.mask(coords))
+        out = self.net(coords)
+        return with_column(out, self._k, out[:, self._k : self._k + 1] * self.mask(coords)[:, None])
 
     def forward_with_tangents(self, coords: torch.Tensor):
         out, tangents = self.net.forward_with_tangents(coords)  # (N, m), (d, N, m)
@@ -118,8 +120,7 @@ class KinematicDryMask(nn.Module):
         k = self._k
         h = out[:, k : k + 1]
         column = tangents[..., k : k + 1] * chi[:, None] + h * grad.t().unsqueeze(-1)
-        tangents = torch.cat([tangents[..., :k], column, tangents[..., k + 1 :]], dim=-1)
-        return self._with_h_scaled(out, chi), tangents
+        return with_column(out, k, h * chi[:, None]), with_column(tangents, k, column)
 
     def n_parameters(self) -> int:
         return self.net.n_parameters()

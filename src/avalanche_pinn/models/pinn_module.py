@@ -65,6 +65,7 @@ class PINNModule(L.LightningModule):
         # 2D: the volume term counts only the depth inside the front-speed bound (data/envelope.py) plus a margin
         self.volume_within_reach = bool(loss_cfg.get("volume_within_reach", False)) and scene.dimension == 2
         self.volume_reach_margin = 0.02
+        self._reach_mask: tuple[torch.Tensor, torch.Tensor] | None = None  # (volume points, their mask)
         # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
         self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
@@ -162,13 +163,19 @@ class PINNModule(L.LightningModule):
             if self.volume_within_reach:
                 # only the material inside the front-speed bound counts: a film beyond it (where no material can
                 # be) then cannot stand in for mass the pile has lost
-                where = points.volume.reshape(-1, dim)
-                inside = (distance_beyond_footprint(self.scene, where[:, 0], where[:, 1])
-                          <= kinematic_reach(self.scene, where[:, 2]) + self.volume_reach_margin)
-                h = h * inside.reshape(n_times, n_cells).to(h.dtype)
+                h = h * self._inside_reach(points.volume).to(h.dtype)
             volume = h.sum(dim=1) * self.volume_cell_area
             terms["volume"] = ((volume - self.initial_volume) / self.initial_volume).square().mean()
         return terms
+
+    def _inside_reach(self, volume_points: torch.Tensor) -> torch.Tensor:
+        """(n_times, n_cells) mask of the volume points inside the front-speed bound + margin; recomputed only when
+        the points are (they change at a resample)."""
+        if self._reach_mask is None or self._reach_mask[0] is not volume_points:
+            x, y, t = volume_points.unbind(-1)
+            inside = distance_beyond_footprint(self.scene, x, y) <= kinematic_reach(self.scene, t) + self.volume_reach_margin
+            self._reach_mask = (volume_points, inside)
+        return self._reach_mask[1]
 
     def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
         return sum(self.weights[k] * v for k, v in terms.items())
