@@ -79,3 +79,15 @@ def test_non_finite_loss_names_the_term_and_keeps_the_checkpoint(tmp_path, monke
     assert json.loads((tmp_path / "metrics.json").read_text())["status"] == "failed"
     assert (tmp_path / "checkpoints" / "last.ckpt").is_file()
     assert not (tmp_path / "fields.npz").exists()
+
+
+def test_first_ctrl_c_waits_for_the_step_to_end_and_a_second_stops_at_once(tmp_path):
+    from avalanche_pinn.pipeline import SaveOnInterrupt
+
+    callback = SaveOnInterrupt(tmp_path / "last.ckpt")
+    callback.on_train_batch_end(None, None, None, None, 0)  # no Ctrl-C yet: the step ends normally
+    callback._request_stop(signal.SIGINT, None)  # the first one only sets the flag ...
+    with pytest.raises(KeyboardInterrupt):
+        callback.on_train_batch_end(None, None, None, None, 0)  # ... acted on once the step is over
+    with pytest.raises(KeyboardInterrupt):
+        callback._request_stop(signal.SIGINT, None)  # the second one at once

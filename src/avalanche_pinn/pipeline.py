@@ -7,6 +7,8 @@ status "failed" with the reason and never "ok".
 from __future__ import annotations
 
 import logging
+import signal
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -51,13 +53,42 @@ class AtomicCheckpointIO(TorchCheckpointIO):
 class SaveOnInterrupt(Callback):
     """Ctrl-C or an error mid-training leaves a resumable last.ckpt (the state after the last completed step).
 
-    Lightning's OnExceptionCheckpoint would do this too, but it also turns every `fit(ckpt_path=None)` into a silent
-    resume from an existing last.ckpt; here a run resumes only when asked (ckpt_path=last)."""
+    Ctrl-C is acted on only between steps: a KeyboardInterrupt raised mid-step (say after adam.step() but before the
+    scheduler or the weight average moved) would checkpoint a state no uninterrupted run passes through, and the
+    resumed run would drift from it. So the first Ctrl-C sets a flag and the step in progress finishes; a second one
+    interrupts at once. Lightning's OnExceptionCheckpoint would save too, but it also turns every
+    `fit(ckpt_path=None)` into a silent resume from an existing last.ckpt; here a run resumes only when asked."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
+        self.requested = False
+        self._previous_handler = None
+
+    def _request_stop(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        log.warning("Ctrl-C: stopping after the current step (Ctrl-C again to stop at once)")
+
+    def _restore_handler(self) -> None:
+        if self._previous_handler is not None:
+            signal.signal(signal.SIGINT, self._previous_handler)
+            self._previous_handler = None
+
+    def on_fit_start(self, trainer, pl_module) -> None:
+        # signal handlers can only be set from the main thread; elsewhere Ctrl-C keeps Python's default
+        if threading.current_thread() is threading.main_thread():
+            self._previous_handler = signal.signal(signal.SIGINT, self._request_stop)
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        if self.requested:
+            raise KeyboardInterrupt  # Lightning's handler: on_exception (saves below), then sys.exit(1)
+
+    def on_fit_end(self, trainer, pl_module) -> None:
+        self._restore_handler()
 
     def on_exception(self, trainer, pl_module, exception: BaseException) -> None:
+        self._restore_handler()
         if trainer.global_step > 0:
             trainer.save_checkpoint(self.path)
 
