@@ -60,6 +60,7 @@ def test_every_case_file_composes():
         ("model.reach_margin=-0.01", "model.reach_margin=-0.01 must be >= 0"),
         ("loss.volume_within_reach=sometimes", "loss.volume_within_reach='sometimes' must be true or false"),
         ("model.dry_beyond_reach=maybe", "model.dry_beyond_reach='maybe' must be true or false"),
+        ("model.output_init=ones", "model.output_init='ones': expected xavier|zero"),
     ],
 )
 def test_bad_values_raise_a_config_error(override, message):

@@ -348,3 +348,16 @@ def test_volume_within_reach_counts_only_the_depth_inside_the_front_bound():
     module.volume_within_reach = False  # the whole film counts
     full = ((1e-3 * module.volume_cell_area * X.numel() - module.initial_volume) / module.initial_volume) ** 2
     assert float(module.loss_terms(points)["volume"]) == pytest.approx(full, rel=1e-5)
+
+
+def test_zero_output_init_starts_from_rest_with_a_uniform_depth():
+    torch.manual_seed(0)
+    net = MLP([-0.4, -0.4, 0], [0.8, 0.4, 0.95], ["h", "u", "v"], 16, 3, "softplus", output_scale=[0.1, 1.0, 1.0],
+              h_bias_init=-7.0, output_init="zero").double()
+    coords = torch.rand(50, 3, dtype=torch.float64)
+    out, tangents = net.forward_with_tangents(coords)
+    assert torch.all(out[:, 1:] == 0) and torch.all(tangents == 0)
+    assert torch.allclose(out[:, 0], torch.full((50,), 0.1 * math.log1p(math.exp(-7.0)), dtype=torch.float64))
+    # the last layer still gets a gradient, so training moves off rest (the hidden layers follow once it has)
+    out.sum().backward()
+    assert net.layers[-1].weight.grad.abs().sum() > 0

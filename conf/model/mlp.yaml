@@ -18,6 +18,8 @@ hard_ic_edge_width: 0.0
 # t_c > 0: the network sees T(t) = t_max log(1 + t/t_c) / log(1 + t_max/t_c) instead of t (scene time units), so a
 # stiff early transient lasting a few t_c gets a fair share of the input range; 0: plain t (the paper)
 time_warp: 0.0
+# last layer's weights: xavier (the paper) | zero (start from rest, u = v = 0 and a uniform h, whatever the seed)
+output_init: xavier
 # initial bias of the h output (0: the paper's zero biases; negative: start from a dry domain)
 h_bias_init: 0.0
 # 2D: the depth output multiplied by sigmoid((r(t) + reach_margin - d) / reach_width), d the distance to the initial

@@ -43,8 +43,10 @@ class ModelConfig:
     dry_beyond_reach: bool = False
     reach_margin: float = 0.02
     reach_width: float = 0.005
+    output_init: str = "xavier"
 
     def __post_init__(self):
+        _require(self.output_init in ("xavier", "zero"), f"model.output_init={self.output_init!r}: expected xavier|zero")
         _require(isinstance(self.dry_beyond_reach, bool), f"model.dry_beyond_reach={self.dry_beyond_reach!r} must be true or false")
         for k in ("reach_margin", "reach_width"):
             _number("model", k, getattr(self, k))

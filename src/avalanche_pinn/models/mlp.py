@@ -14,7 +14,8 @@ class MLP(nn.Module):
 
     Inputs are scaled linearly from [lo, hi] to [-1, 1] inside the network, so derivatives with respect to the
     physical coordinates come straight out of autograd. `h_transform='softplus'` is applied to the output named
-    'h' only (the paper's 2D network). Weights are Xavier-uniform, biases zero (paper section 3).
+    'h' only (the paper's 2D network). Weights are Xavier-uniform, biases zero (paper section 3); `output_init='zero'` zeroes the last layer's
+    weights.
     """
 
     def __init__(
@@ -28,6 +29,7 @@ class MLP(nn.Module):
         output_scale: Sequence[float] | None = None,
         h_bias_init: float = 0.0,
         time_warp: float = 0.0,
+        output_init: str = "xavier",
     ) -> None:
         super().__init__()
         # time_warp = t_c > 0 feeds the network T(t) = t_max log(1 + t / t_c) / log(1 + t_max / t_c) instead of t
@@ -51,6 +53,12 @@ class MLP(nn.Module):
         for layer in self.layers:
             nn.init.xavier_uniform_(layer.weight)
             nn.init.zeros_(layer.bias)
+        if output_init not in ("xavier", "zero"):
+            raise ValueError(f"unknown output_init {output_init!r}: expected 'xavier' or 'zero'")
+        if output_init == "zero":
+            # start from rest: u = v = 0 and h a uniform level everywhere, the same for every seed (Xavier's last
+            # layer starts from a random velocity field of the order of the flow's own speed)
+            nn.init.zeros_(self.layers[-1].weight)
         if h_bias_init and "h" in self.outputs:
             # a mostly dry domain: start from h ~ softplus(h_bias_init) (the paper starts from zero biases)
             with torch.no_grad():

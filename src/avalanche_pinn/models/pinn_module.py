@@ -39,7 +39,8 @@ class PINNModule(L.LightningModule):
         self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
                        str(model_cfg.get("h_transform", "none")), output_scale=scale,
                        h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
-                       time_warp=float(model_cfg.get("time_warp", 0.0)))
+                       time_warp=float(model_cfg.get("time_warp", 0.0)),
+                       output_init=str(model_cfg.get("output_init", "xavier")))
         self._warped_time = self.net.warped_time  # the bare network's time warp (self.net may wrap it below)
         if bool(model_cfg.get("dry_beyond_reach", False)) and scene.dimension == 2:
             self.net = KinematicDryMask(self.net, scene, float(model_cfg.get("reach_margin", 0.02)),
