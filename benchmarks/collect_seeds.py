@@ -69,6 +69,9 @@ RUNS = {
     "data_free model.dry_beyond_reach=true data.volume_times=16 (seeds 0, 1)": seeds("s6_dryvt16", 0, 1),
     "data_free model.dry_beyond_reach=true loss.mass_weight=10 (the mass residual squared x 10; never committed, removed; seeds 0, 1)":
         seeds("s6_drymass10", 0, 1),
+    # session 7 (hydra.run.dir=outputs/s7_<name>/seedS)
+    "data_free model.output_init=zero": seeds("s7_zinit"),
+    "data_free model.output_init=zero loss.volume_within_reach=true": seeds("s7_zvr"),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s")

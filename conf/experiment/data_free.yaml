@@ -10,6 +10,15 @@ defaults:
   - _self_
 loss:
   w_data: 0.0
+  # the volume term counts only the depth within the front-speed bound (+ 2 cm): the thin film the network parks
+  # beyond it early cannot stand in for the pile's mass (with output_init=zero: C4 V/V0 min 0.950-0.979, mean IoU
+  # 67.7 % over seeds 0-3 against 66.3 % without it; README)
+  volume_within_reach: true
+model:
+  # start from rest (u = v = 0, a uniform dry level, the last layer's weights zero) instead of Xavier's random
+  # velocity field of the order of the flow's own speed: C4 mean IoU 66.3 % over seeds 0-3 against 62.4 %, the
+  # spread 63.9-70.0 % against 52.9-71.1 % (README)
+  output_init: zero
 data:
   collocation_region: kinematic
   # twice c4_cpu's points: over 4 C4 runs V/V0 stayed >= 0.972 at every snapshot (8,000 points: >= 0.95 in 7 of 10
