@@ -42,3 +42,30 @@ for sweep in ("multirun/data_free_piles_16k", "multirun/data_free_strips_16k"):
     d["overrides"] = "data.n_collocation=16000"; parts.append(d)
 pd.concat(parts, ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
 print("strips and 16,000-point sweeps added")
+
+# session 7: the piles' preset since commit 08266fb (model.output_init=zero, loss.volume_within_reach=true), one
+# thread each, two side by side: python train.py experiment=data_free case=c1|c2|c3 [seed=1] [overrides]
+# hydra.run.dir=outputs/s7_df/<name>, the strips with experiment=data_free_strip the same way, C4 seeds 0-5 in
+# outputs/s7_zvr/seed<S>. At 08266fb the strip preset inherited both settings; since the next commit it sets them back
+# (the "overrides" column says what each run had relative to the preset of its commit).
+PILES, STRIP = "the preset since 08266fb", "output_init=zero volume_within_reach=true (the strip preset at 08266fb only)"
+runs = [("data_free", case, 0, f"outputs/s7_df/{case}", PILES) for case in ("c1", "c2", "c3")]
+runs += [("data_free", case, 1, f"outputs/s7_df/{case}_seed1", PILES) for case in ("c1", "c2")]
+runs += [("data_free", case, 1, f"outputs/s7_df/{case}_seed1_old", "model.output_init=xavier loss.volume_within_reach=false")
+         for case in ("c1", "c2")]
+runs += [("data_free", "c4", s, f"outputs/s7_zvr/seed{s}", PILES) for s in range(6)]
+runs += [("data_free_strip", case, 0, f"outputs/s7_df/{case}", STRIP) for case in ("pseudo2d_15", "pseudo2d_20", "pseudo2d_30")]
+runs += [("data_free_strip", "pseudo2d_15", 0, "outputs/s7_df/pseudo2d_15_xavier", STRIP + " + model.output_init=xavier")]
+runs += [("data_free_strip", case, 0, f"outputs/s7_df/{case}_no_vr", STRIP + " + loss.volume_within_reach=false")
+         for case in ("pseudo2d_15", "pseudo2d_20", "pseudo2d_30")]
+summary = pd.read_csv(R / "data_free_summary.csv")
+rows = []
+for experiment, case, seed, run, overrides in runs:
+    path = Path(run) / "metrics.json"
+    if not path.is_file():
+        print(f"skipped {run}: no metrics.json")
+        continue
+    rows.append({"job": "single", "experiment": experiment, **json.loads(path.read_text()), "case": case, "seed": seed,
+                 "overrides": overrides, "job_dir": run})
+pd.concat([summary, pd.DataFrame(rows)], ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
+print(f"{len(rows)} session-7 runs added")

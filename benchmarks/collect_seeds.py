@@ -71,7 +71,9 @@ RUNS = {
         seeds("s6_drymass10", 0, 1),
     # session 7 (hydra.run.dir=outputs/s7_<name>/seedS)
     "data_free model.output_init=zero": seeds("s7_zinit"),
-    "data_free model.output_init=zero loss.volume_within_reach=true": seeds("s7_zvr"),
+    # seeds 0-3 with both as overrides, 4-5 with the preset they then became (commit 08266fb): the same config
+    "data_free model.output_init=zero loss.volume_within_reach=true (the preset since 08266fb)":
+        seeds("s7_zvr", 0, 1, 2, 3, 4, 5),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s")

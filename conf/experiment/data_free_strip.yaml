@@ -12,3 +12,9 @@ defaults:
 data:
   time_distribution: log_mixed
   n_collocation: 8000
+# the strips keep Xavier's start and the plain volume term (the piles' preset changed both in commit 08266fb): with a
+# start from rest 3 of 5 strip runs ended with a front that hardly moved and IoU 37-44 % (README)
+model:
+  output_init: xavier
+loss:
+  volume_within_reach: false
