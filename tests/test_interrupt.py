@@ -91,3 +91,22 @@ def test_first_ctrl_c_waits_for_the_step_to_end_and_a_second_stops_at_once(tmp_p
         callback.on_train_batch_end(None, None, None, None, 0)  # ... acted on once the step is over
     with pytest.raises(KeyboardInterrupt):
         callback._request_stop(signal.SIGINT, None)  # the second one at once
+
+
+@pytest.mark.slow
+def test_ctrl_c_at_any_moment_resumes_bit_identically(tmp_path):
+    """Ctrl-C at eight moments spread over the run: every resume ends exactly where the uninterrupted run ends
+    (before Ctrl-C was deferred to the end of the step, one in eight resumes drifted in the sixth digit)."""
+    reference = train(compose(BASE), tmp_path / "uninterrupted")
+    for i, delay in enumerate([0.05, 0.13, 0.21, 0.34, 0.47, 0.6, 0.77, 0.91]):
+        run_dir = tmp_path / f"run{i}"
+        proc = start(run_dir)
+        wait_for_checkpoint(run_dir, proc)
+        time.sleep(delay)
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=60)
+        assert start(run_dir, ["ckpt_path=last"]).wait(timeout=300) == 0
+        after = json.loads((run_dir / "metrics.json").read_text())
+        assert after["status"] == "ok"
+        for key in ("rmse_h_mean", "rmse_u_mean", "rmse_u_wet_mean"):
+            assert after[key] == reference[key], (delay, key)
