@@ -146,10 +146,10 @@ def test_2d_bad_values_are_config_errors():
 
 
 @pytest.mark.parametrize("case", ["pseudo2d_15", "pseudo2d_20", "pseudo2d_30"])
-def test_data_free_strip_preset_is_the_data_free_one_with_half_uniform_times_and_8000_points(case):
+def test_data_free_strip_preset_is_the_data_free_one_with_half_uniform_times_8000_points_and_xavier_start(case):
     strip = compose(["experiment=data_free_strip", f"case={case}"])
     free = compose(["experiment=data_free", f"case={case}", "data.time_distribution=log_mixed",
-                    "data.n_collocation=8000"])
+                    "data.n_collocation=8000", "model.output_init=xavier", "loss.volume_within_reach=false"])
     validate(strip)
     assert OmegaConf.to_container(strip, resolve=True) == OmegaConf.to_container(free, resolve=True)
     assert compose(["experiment=data_free_strip"]).case.name == "pseudo2d_15"
