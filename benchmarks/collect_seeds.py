@@ -74,6 +74,7 @@ RUNS = {
     # seeds 0-3 with both as overrides, 4-5 with the preset they then became (commit 08266fb): the same config
     "data_free model.output_init=zero loss.volume_within_reach=true (the preset since 08266fb)":
         seeds("s7_zvr", 0, 1, 2, 3, 4, 5),
+    "data_free (the preset since 08266fb) model.dry_beyond_reach=true": seeds("s7_zvrdry"),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s")
