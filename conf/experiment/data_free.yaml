@@ -12,7 +12,7 @@ loss:
   w_data: 0.0
   # the volume term counts only the depth within the front-speed bound (+ 2 cm): the thin film the network parks
   # beyond it early cannot stand in for the pile's mass (with output_init=zero: C4 V/V0 min 0.950-0.979, mean IoU
-  # 67.7 % over seeds 0-3 against 66.3 % without it; README)
+  # 67.7 % over seeds 0-3 against 66.3 % without it; over seeds 0-5 67.3 %, V/V0 >= 0.95 in 5 of 6; README)
   volume_within_reach: true
 model:
   # start from rest (u = v = 0, a uniform dry level, the last layer's weights zero) instead of Xavier's random
