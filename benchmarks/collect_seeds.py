@@ -116,9 +116,9 @@ def early_diagnostics(scene, fields) -> dict[str, float]:
     x, y, t, h = fields["x"], fields["y"], fields["t"], fields["h"]
     k = int(np.argmin(np.abs(t - 0.05)))
     X, Y = np.meshgrid(x, y, indexing="ij")
-    beyond = distance_beyond_footprint(scene, X, Y) > kinematic_reach(scene, t[k])
-    mass = h[k].sum()
     d = distance_beyond_footprint(scene, X, Y)
+    beyond = d > kinematic_reach(scene, t[k])
+    mass = h[k].sum()
     cell, v0 = (x[1] - x[0]) * (y[1] - y[0]), scene.initial_volume()
     return {"mass_beyond_reach_0.05s": float(h[k][beyond].sum() / mass),
             # the ring just outside the initial footprint (0 < d < R0), in units of V0: where the collapse puts

@@ -309,8 +309,6 @@ def test_kinematic_dry_mask_residuals_agree_across_derivative_strategies():
             torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)
 
 
-
-
 def test_volume_within_reach_counts_only_the_depth_inside_the_front_bound():
     """loss.volume_within_reach: a uniform film of depth c contributes c * cell * (cells inside r(t) + 2 cm) only."""
     from types import SimpleNamespace

@@ -30,6 +30,12 @@ def distance_beyond_footprint(scene, x, y):
     return ((x - scene.x_c) ** 2 + 1e-8) ** 0.5 - scene.R0 + 0.0 * y
 
 
+def room_to_reach(scene, x, y, t, margin: float = 0.0):
+    """kinematic_reach(t) + margin - distance_beyond_footprint(x, y) (numpy or torch): >= 0 where material can be
+    at time t, negative beyond the bound (the dry mask and the bounded volume term share it)."""
+    return kinematic_reach(scene, t) + margin - distance_beyond_footprint(scene, x, y)
+
+
 class SpaceTimeEnvelope:
     def __init__(self, mask: np.ndarray, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> None:
         self.mask = torch.as_tensor(mask, dtype=torch.bool)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from ..data.envelope import distance_beyond_footprint, kinematic_reach
+from ..data.envelope import room_to_reach
 
 
 def with_column(values: torch.Tensor, k: int, column: torch.Tensor) -> torch.Tensor:
@@ -103,8 +103,7 @@ class KinematicDryMask(nn.Module):
     def mask(self, coords: torch.Tensor) -> torch.Tensor:
         """chi at coords (N, 3), differentiable in coords."""
         x, y, t = coords[:, 0], coords[:, 1], coords[:, 2]
-        gap = kinematic_reach(self.scene, t) + self.margin - distance_beyond_footprint(self.scene, x, y)
-        return torch.sigmoid(gap / self.width)
+        return torch.sigmoid(room_to_reach(self.scene, x, y, t, self.margin) / self.width)
 
     def forward(self, coords: torch.Tensor) -> torch.Tensor:
         out = self.net(coords)

@@ -14,8 +14,8 @@ class MLP(nn.Module):
 
     Inputs are scaled linearly from [lo, hi] to [-1, 1] inside the network, so derivatives with respect to the
     physical coordinates come straight out of autograd. `h_transform='softplus'` is applied to the output named
-    'h' only (the paper's 2D network). Weights are Xavier-uniform, biases zero (paper section 3); `output_init='zero'` zeroes the last layer's
-    weights.
+    'h' only (the paper's 2D network). Weights are Xavier-uniform, biases zero (paper section 3);
+    `output_init='zero'` zeroes the last layer's weights.
     """
 
     def __init__(

@@ -13,7 +13,7 @@ import time
 import lightning as L
 import torch
 
-from ..data.envelope import distance_beyond_footprint, kinematic_reach
+from ..data.envelope import room_to_reach
 from ..physics.sh2d import Constants2D
 from . import derivatives
 from .causal import causal_loss
@@ -174,8 +174,7 @@ class PINNModule(L.LightningModule):
         the points are (they change at a resample)."""
         if self._reach_mask is None or self._reach_mask[0] is not volume_points:
             x, y, t = volume_points.unbind(-1)
-            inside = distance_beyond_footprint(self.scene, x, y) <= kinematic_reach(self.scene, t) + self.volume_reach_margin
-            self._reach_mask = (volume_points, inside)
+            self._reach_mask = (volume_points, room_to_reach(self.scene, x, y, t, self.volume_reach_margin) >= 0)
         return self._reach_mask[1]
 
     def total_loss(self, terms: dict[str, torch.Tensor]) -> torch.Tensor:
