@@ -96,7 +96,8 @@ def test_first_ctrl_c_waits_for_the_step_to_end_and_a_second_stops_at_once(tmp_p
 @pytest.mark.slow
 def test_ctrl_c_at_any_moment_resumes_bit_identically(tmp_path):
     """Ctrl-C at eight moments spread over the run: every resume ends exactly where the uninterrupted run ends
-    (before Ctrl-C was deferred to the end of the step, one in eight resumes drifted in the sixth digit)."""
+    (before Ctrl-C was deferred to the end of the step, one landing mid-step could checkpoint a state no
+    uninterrupted run passes through)."""
     reference = train(compose(BASE), tmp_path / "uninterrupted")
     for i, delay in enumerate([0.05, 0.13, 0.21, 0.34, 0.47, 0.6, 0.77, 0.91]):
         run_dir = tmp_path / f"run{i}"
