@@ -196,6 +196,42 @@ def test_hard_initial_condition_is_exact_and_its_tangents_match_autograd(case):
     assert_tangents_match_reverse_mode(net, coords)
 
 
+@pytest.mark.parametrize("case", ["c4", "sh1d_coupled"])
+def test_quadratic_depth_blend_starts_with_zero_depth_rate_and_its_tangents_match_autograd(case):
+    """tau_h = 1 - exp(-(t / t_s)^2): t = 0 still exact, h_t(0) = 0 wherever N_h(x, 0) differs from h0 (with
+    p = 1 it is (N_h - h0) / t_s), u keeps its linear blend, and the tangents match reverse mode."""
+    from avalanche_pinn.models.constraints import HardInitialCondition
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose([f"case={case}"]).case)
+    outputs = getattr(scene, "outputs", ("h", "u", "v"))
+    k_h, k_u = outputs.index("h"), outputs.index("u")
+    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
+    torch.manual_seed(0)
+    bare = MLP(scene.lower, scene.upper, outputs, 12, 2, "softplus").double()
+    linear = HardInitialCondition(bare, scene, 0.05)
+    quadratic = HardInitialCondition(bare, scene, 0.05, depth_power=2.0)
+    coords = lo + (hi - lo) * torch.rand(64, len(lo), dtype=torch.float64)
+    at_zero = coords.clone()
+    at_zero[:, -1] = 0
+    h0 = scene.initial_depth(*[at_zero[:, i] for i in range(len(lo) - 1)]).to(torch.float64)
+    torch.testing.assert_close(quadratic(at_zero)[:, k_h], h0)
+    _, tangents_q = quadratic.forward_with_tangents(at_zero)
+    _, tangents_l = linear.forward_with_tangents(at_zero)
+    mismatch = bare(at_zero)[:, k_h] - h0
+    assert float(mismatch.abs().max()) > 1e-3  # so the check below can fail
+    torch.testing.assert_close(tangents_l[-1, :, k_h], mismatch / 0.05)
+    assert float(tangents_q[-1, :, k_h].abs().max()) == 0.0
+    torch.testing.assert_close(tangents_q[-1, :, k_u], tangents_l[-1, :, k_u])  # u's blend unchanged
+    # later: tau_h = 1 - exp(-(t / t_s)^2) exactly
+    t = torch.tensor([[0.0] * (len(lo) - 1) + [0.03]], dtype=torch.float64)
+    tau_h = 1 - math.exp(-((0.03 / 0.05) ** 2))
+    h0_t = scene.initial_depth(*[t[:, i] for i in range(len(lo) - 1)]).to(torch.float64)
+    torch.testing.assert_close(quadratic(t)[:, k_h], (1 - tau_h) * h0_t + tau_h * bare(t)[:, k_h])
+    assert_tangents_match_reverse_mode(quadratic, coords)
+
+
 def test_smoothed_pile_rim_has_the_analytic_slope_volume_and_tangents():
     """The sharp cylinder's wall is invisible to autograd (zero gradient); the tanh rim is not."""
     from avalanche_pinn.models.constraints import HardInitialCondition

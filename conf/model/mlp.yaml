@@ -11,6 +11,9 @@ output_scaling: none
 # (scene time units); the IC loss then disappears. false: the paper's soft IC loss
 hard_ic: false
 hard_ic_time: 0.05
+# the depth's blend tau_h = 1 - exp(-(t / hard_ic_time)^p): 1 blends h like u; 2 also gives h_t(0) = 0 (the mass
+# balance at rest) whatever the network's depth at t = 0, so its mismatch with the pile is no mass source
+hard_ic_depth_power: 1
 # 2D piles with hard_ic: the cylinder's vertical wall smoothed over this width (m), h0 = H0 (1 + tanh((R0 - r)/w)) / 2.
 # The sharp wall has zero gradient wherever autograd sees it, so the network would feel no pressure at the rim.
 # 0: the sharp cylinder (strips ignore it: their parabola is continuous)

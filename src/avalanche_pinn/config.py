@@ -39,6 +39,7 @@ class ModelConfig:
     h_bias_init: float = 0.0
     hard_ic_time: float = 0.05
     hard_ic_edge_width: float = 0.0
+    hard_ic_depth_power: float = 1.0
     time_warp: float = 0.0
     dry_beyond_reach: bool = False
     reach_margin: float = 0.02
@@ -54,6 +55,8 @@ class ModelConfig:
         _require(self.reach_width > 0, f"model.reach_width={self.reach_width} must be > 0")
         _require(self.hard_ic_time > 0, f"model.hard_ic_time={self.hard_ic_time} must be > 0")
         _number("model", "hard_ic_edge_width", self.hard_ic_edge_width)
+        _number("model", "hard_ic_depth_power", self.hard_ic_depth_power)
+        _require(self.hard_ic_depth_power >= 1, f"model.hard_ic_depth_power={self.hard_ic_depth_power} must be >= 1")
         _number("model", "time_warp", self.time_warp)
         _require(self.time_warp >= 0, f"model.time_warp={self.time_warp} must be >= 0 (0: off)")
         _require(self.hard_ic_edge_width >= 0, f"model.hard_ic_edge_width={self.hard_ic_edge_width} must be >= 0")

@@ -48,7 +48,8 @@ class PINNModule(L.LightningModule):
         self.hard_ic = bool(model_cfg.get("hard_ic", False))
         edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if (self.hard_ic and scene.dimension == 2) else 0.0
         if self.hard_ic:
-            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge)
+            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge,
+                                            float(model_cfg.get("hard_ic_depth_power", 1.0)))
         # the volume the PDE conserves: that of the initial depth the network starts from
         self.initial_volume = scene.initial_volume(edge) if scene.dimension == 2 else None
         self.volume_cell_area: float | None = None  # the volume term's quadrature weight (datamodule, fit start)
