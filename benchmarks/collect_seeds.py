@@ -15,6 +15,8 @@ import torch
 from omegaconf import OmegaConf
 
 from avalanche_pinn.data.envelope import distance_beyond_footprint, kinematic_reach
+from avalanche_pinn.models.derivatives import fields_2d
+from avalanche_pinn.physics import sh2d
 from avalanche_pinn.pipeline import HOLDOUT_SEED, HOLDOUT_SETS, load_run, score_run
 from avalanche_pinn.reference.api import load_or_compute
 from avalanche_pinn.scenes import build_scene
@@ -75,6 +77,11 @@ RUNS = {
     "data_free model.output_init=zero loss.volume_within_reach=true (the preset since 08266fb)":
         seeds("s7_zvr", 0, 1, 2, 3, 4, 5),
     "data_free (the preset since 08266fb) model.dry_beyond_reach=true": seeds("s7_zvrdry"),
+    # session 8 (hydra.run.dir=outputs/s8_<name>/seedS; seeds 0, 1)
+    "data_free trainer.epochs=2500 (seeds 0, 1)": seeds("s8_ep2500", 0, 1),
+    "data_free model.hard_ic_depth_power=2 (seeds 0, 1)": seeds("s8_dpow2", 0, 1),
+    "data_free trainer.lbfgs_steps=500 optim.lbfgs_resample_every=100 (seeds 0, 1)": seeds("s8_lbfgs", 0, 1),
+    "data_free loss.w_data=50 (seeds 0, 1)": seeds("s8_wdata", 0, 1),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "area_excess_pct",
         "mean_speed_peak_m_s")
@@ -96,7 +103,26 @@ def diagnostics(run: str) -> dict[str, float]:
     out["final_wet_speed_m_s"] = float((h[wet] * speed[wet]).sum() / h[wet].sum())
     out.update(sheet_diagnostics(fields["h"], fields["t"], scene.wet_threshold))
     out.update(early_diagnostics(scene, fields))
+    out["momentum_imbalance_0.7s"] = momentum_imbalance(module, fields, 0.7)
     return out
+
+
+def momentum_imbalance(module, fields, t: float) -> float:
+    """sqrt(mean |R_momentum|^2 / mean |S|^2) over the wet material at time t (NaN past the run's window): the
+    momentum residual against the sources (gravity, basal and internal friction) it should balance. 0: the forces
+    balance (a deposit at rest has S = the pressure gradient); ~1: the network's motion ignores them."""
+    if t > float(fields["t"][-1]):
+        return float("nan")
+    X, Y = np.meshgrid(fields["x"], fields["y"], indexing="ij")
+    coords = torch.tensor(np.stack([X.ravel(), Y.ravel(), np.full(X.size, t)], axis=1), dtype=torch.float32)
+    with torch.no_grad():
+        f = fields_2d(module.net, coords, "forward")
+        residual = sh2d.residuals(f, module.constants)
+        s_x, s_y = sh2d.sources(f, module.constants)
+    wet = f.h > module.scene.wet_threshold
+    r2 = residual["x_momentum"][wet].square().mean() + residual["y_momentum"][wet].square().mean()
+    s2 = s_x[wet].square().mean() + s_y[wet].square().mean()
+    return float(torch.sqrt(r2 / s2))
 
 
 def sheet_diagnostics(h: np.ndarray, t: np.ndarray, threshold: float) -> dict[str, float]:

@@ -61,6 +61,7 @@ def test_every_case_file_composes():
         ("loss.volume_within_reach=sometimes", "loss.volume_within_reach='sometimes' must be true or false"),
         ("model.dry_beyond_reach=maybe", "model.dry_beyond_reach='maybe' must be true or false"),
         ("model.output_init=ones", "model.output_init='ones': expected xavier|zero"),
+        ("loss.late_weight=-1", "loss.late_weight=-1 must be >= 0"),
         ("model.hard_ic_depth_power=0.5", "model.hard_ic_depth_power=0.5 must be >= 1"),
         ("model.hard_ic_depth_power=square", "model.hard_ic_depth_power='square' must be a number"),
     ],

@@ -132,6 +132,8 @@ class LossConfig:
     causal_eps: float = 0.0
     causal_chunks: int = 16
     volume_within_reach: bool = False
+    late_weight: float = 1.0
+    late_time: float = 0.3
 
     def __post_init__(self):
         _require(isinstance(self.volume_within_reach, bool),

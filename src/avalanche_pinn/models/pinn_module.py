@@ -72,6 +72,10 @@ class PINNModule(L.LightningModule):
         self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
         self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
         self._causal_weights: torch.Tensor | None = None  # the last step's chunk weights (logged)
+        # the squared residuals at t >= late_time weighted late_weight (1 = off): the late deposit's force balance is
+        # otherwise ~1e-3 of a loss the collapse's first 20 ms dominate (README)
+        self.late_weight = float(loss_cfg.get("late_weight", 1.0))
+        self.late_time = float(loss_cfg.get("late_time", 0.3))
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
         # An exponential moving average of the weights over the Adam stage (0: off). With resampled points the raw
@@ -125,6 +129,9 @@ class PINNModule(L.LightningModule):
                 self._compiled_pde = torch.compile(self._pde_pointwise)
             pointwise_fn = self._compiled_pde
         pointwise = pointwise_fn(coords)
+        if self.late_weight != 1.0 and not plain_mean:
+            late = coords[:, -1] >= self.late_time
+            pointwise = pointwise * torch.where(late, self.late_weight, 1.0).to(pointwise.dtype)
         # Adam stage only: the weights move with every evaluation, and L-BFGS's line search needs one fixed objective
         # (with them it stalls at its first step)
         if plain_mean or self.causal_eps <= 0 or self.global_step >= self.adam_steps:
