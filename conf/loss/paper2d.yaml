@@ -12,3 +12,6 @@ causal_chunks: 16
 # 2D: the volume term counts only the depth within the front-speed bound r(t) + 2 cm of the initial footprint
 # (data/envelope.py), so a film beyond it cannot stand in for mass the pile has lost
 volume_within_reach: false
+# the squared PDE residuals at t >= late_time (scene time units) weighted late_weight (1: off, the paper)
+late_weight: 1.0
+late_time: 0.3
