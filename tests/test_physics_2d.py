@@ -395,35 +395,3 @@ def test_zero_output_init_starts_from_rest_with_a_uniform_depth():
     # the last layer still gets a gradient, so training moves off rest (the hidden layers follow once it has)
     out.sum().backward()
     assert net.layers[-1].weight.grad.abs().sum() > 0
-
-
-@pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
-def test_similarity_input_is_the_scaled_distance_and_its_tangents_match_autograd(case):
-    """model.similarity_input: the first layer also sees tanh(d / (R0 + r(t))); forward tangents (which take the
-    feature's derivatives by autograd on their own graph) agree with reverse mode through the whole network, and
-    every derivative strategy gives the same residuals."""
-    from avalanche_pinn.data.envelope import distance_beyond_footprint, kinematic_reach, similarity_coordinate
-    from avalanche_pinn.models.pinn_module import PINNModule
-    from avalanche_pinn.scenes import build_scene
-    from conftest import compose
-
-    cfg = compose(["experiment=data_free", f"case={case}", "model.similarity_input=true", "model.width=12",
-                   "model.depth=2", "model.output_init=xavier"])
-    scene = build_scene(cfg.case)
-    torch.manual_seed(0)
-    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 1).double()
-    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
-    coords = lo + (hi - lo) * torch.rand(40, 3, dtype=torch.float64)
-    x, y, t = coords.unbind(1)
-    feature = similarity_coordinate(scene, x, y, t)
-    expected = torch.tanh(distance_beyond_footprint(scene, x, y) / (scene.R0 + kinematic_reach(scene, t)))
-    torch.testing.assert_close(feature, expected)
-    assert float(feature.min()) > -1 and float(feature.max()) < 1
-    bare = module.net.net  # inside the hard IC
-    assert bare.layers[0].weight.shape[1] == 4
-    assert_tangents_match_reverse_mode(bare, coords)
-    assert_tangents_match_reverse_mode(module.net, coords)
-    results = {s: derivatives.residuals_2d(module.net, module.constants, coords, s) for s in derivatives.STRATEGIES}
-    for s in derivatives.STRATEGIES:
-        for name, value in results[s].items():
-            torch.testing.assert_close(value, results["per_flux"][name], atol=1e-10, rtol=1e-8)

@@ -23,10 +23,6 @@ hard_ic_edge_width: 0.0
 time_warp: 0.0
 # last layer's weights: xavier (the paper) | zero (start from rest, u = v = 0 and a uniform h, whatever the seed)
 output_init: xavier
-# 2D: a fourth input, tanh(d / (R0 + r(t))) with d the distance from the initial footprint and r(t) the front-speed
-# bound (data/envelope.py): the collapse's fast front at a near-fixed value of an input instead of a fast-moving
-# sharp feature in (x, y, t)
-similarity_input: false
 # initial bias of the h output (0: the paper's zero biases; negative: start from a dry domain)
 h_bias_init: 0.0
 # 2D: the depth output multiplied by sigmoid((r(t) + reach_margin - d) / reach_width), d the distance to the initial

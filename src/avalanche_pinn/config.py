@@ -45,11 +45,8 @@ class ModelConfig:
     reach_margin: float = 0.02
     reach_width: float = 0.005
     output_init: str = "xavier"
-    similarity_input: bool = False
 
     def __post_init__(self):
-        _require(isinstance(self.similarity_input, bool),
-                 f"model.similarity_input={self.similarity_input!r} must be true or false")
         _require(self.output_init in ("xavier", "zero"), f"model.output_init={self.output_init!r}: expected xavier|zero")
         _require(isinstance(self.dry_beyond_reach, bool), f"model.dry_beyond_reach={self.dry_beyond_reach!r} must be true or false")
         for k in ("reach_margin", "reach_width"):

@@ -30,14 +30,6 @@ def distance_beyond_footprint(scene, x, y):
     return ((x - scene.x_c) ** 2 + 1e-8) ** 0.5 - scene.R0 + 0.0 * y
 
 
-def similarity_coordinate(scene, x, y, t):
-    """tanh(d / (R0 + r(t))) (torch), d = distance_beyond_footprint, r = kinematic_reach: the distance from the
-    initial rim in units of how far the collapse can have spread. A dam-break front moves at a fixed speed, so in
-    this coordinate it stays near a fixed value while in (x, y, t) it is a fast-moving sharp feature. Bounded in
-    (-1, 1); R0 keeps it finite at t = 0."""
-    return torch.tanh(distance_beyond_footprint(scene, x, y) / (scene.R0 + kinematic_reach(scene, t)))
-
-
 def room_to_reach(scene, x, y, t, margin: float = 0.0):
     """kinematic_reach(t) + margin - distance_beyond_footprint(x, y) (numpy or torch): >= 0 where material can be
     at time t, negative beyond the bound (the dry mask and the bounded volume term share it)."""

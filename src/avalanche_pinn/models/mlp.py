@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from typing import Callable, Sequence
+from typing import Sequence
 
 import torch
 from torch import nn
@@ -30,14 +30,8 @@ class MLP(nn.Module):
         h_bias_init: float = 0.0,
         time_warp: float = 0.0,
         output_init: str = "xavier",
-        extra_inputs: Callable[[torch.Tensor], torch.Tensor] | None = None,
-        n_extra: int = 0,
     ) -> None:
         super().__init__()
-        # extra_inputs(coords) -> (N, n_extra): features of the physical coordinates fed to the first layer beside
-        # the scaled coordinates (parameter-free, differentiable in coords; e.g. the similarity coordinate)
-        self.extra_inputs = extra_inputs
-        self.n_extra = int(n_extra) if extra_inputs is not None else 0
         # time_warp = t_c > 0 feeds the network T(t) = t_max log(1 + t / t_c) / log(1 + t_max / t_c) instead of t
         # (the last input): a stiff early transient (the pile's collapse in its first few t_c) gets as much of the
         # network's input range as the slow rest of the window, against the spectral bias toward slow variation
@@ -54,7 +48,7 @@ class MLP(nn.Module):
         self.register_buffer("inv_half_range", 2.0 / (upper_t - lower_t))
         self.outputs = list(outputs)
         self.h_transform = h_transform
-        sizes = [len(lower) + self.n_extra] + [width] * depth + [len(outputs)]
+        sizes = [len(lower)] + [width] * depth + [len(outputs)]
         self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
         for layer in self.layers:
             nn.init.xavier_uniform_(layer.weight)
@@ -89,21 +83,9 @@ class MLP(nn.Module):
         warped = self.warped_time(coords[:, -1:])
         return torch.cat([coords[:, :-1], warped], dim=1), self._warp_norm / (self.time_warp + elapsed)
 
-    def _extra_with_tangents(self, coords: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The extra inputs (N, k) and their derivatives w.r.t. each coordinate (d_in, N, k), by autograd on a
-        small separate graph (they have no parameters)."""
-        with torch.enable_grad():  # also under no_grad (evaluation of the tangents)
-            free = coords.detach().requires_grad_(True)
-            features = self.extra_inputs(free)
-            grads = [torch.autograd.grad(features[:, j].sum(), free, retain_graph=True)[0] for j in range(self.n_extra)]
-        return features.detach(), torch.stack(grads, dim=-1).permute(1, 0, 2)
-
     def forward(self, coords: torch.Tensor) -> torch.Tensor:
-        physical = coords
         coords, _ = self._warp(coords)
         a = (coords - self.centre) * self.inv_half_range
-        if self.n_extra:
-            a = torch.cat([a, self.extra_inputs(physical)], dim=1)
         for layer in self.layers[:-1]:
             a = torch.tanh(layer(a))
         out = self.layers[-1](a)
@@ -118,7 +100,6 @@ class MLP(nn.Module):
         Forward-mode differentiation through the layers: derivatives become part of the forward graph, so a loss
         of the residuals needs a single backward pass for the parameter gradient.
         """
-        physical = coords
         coords, warp_rate = self._warp(coords)
         a = (coords - self.centre) * self.inv_half_range
         d_in = coords.shape[1]
@@ -128,10 +109,6 @@ class MLP(nn.Module):
             rate = torch.ones(d_in, coords.shape[0], 1, dtype=coords.dtype, device=coords.device)
             rate[-1, :, 0] = warp_rate
             tangents = tangents * rate
-        if self.n_extra:
-            features, feature_tangents = self._extra_with_tangents(physical)
-            a = torch.cat([a, features], dim=1)
-            tangents = torch.cat([tangents, feature_tangents.to(tangents.dtype)], dim=-1)
         for layer in self.layers[:-1]:
             a = torch.tanh(layer(a))
             tangents = torch.matmul(tangents, layer.weight.t()) * (1.0 - a * a)

@@ -13,7 +13,7 @@ import time
 import lightning as L
 import torch
 
-from ..data.envelope import room_to_reach, similarity_coordinate
+from ..data.envelope import room_to_reach
 from ..physics.sh2d import Constants2D
 from . import derivatives
 from .causal import causal_loss
@@ -36,16 +36,11 @@ class PINNModule(L.LightningModule):
         if model_cfg.get("output_scaling", "none") == "scene" and scene.dimension == 2:
             velocity = math.sqrt(scene.g_z * scene.H0)  # gravity-wave speed of the initial mass
             scale = [scene.H0 if name == "h" else velocity for name in outputs]
-        extra = None
-        if bool(model_cfg.get("similarity_input", False)) and scene.dimension == 2:
-            def extra(coords: torch.Tensor) -> torch.Tensor:
-                return similarity_coordinate(scene, coords[:, 0], coords[:, 1], coords[:, 2])[:, None]
         self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
                        str(model_cfg.get("h_transform", "none")), output_scale=scale,
                        h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
                        time_warp=float(model_cfg.get("time_warp", 0.0)),
-                       output_init=str(model_cfg.get("output_init", "xavier")),
-                       extra_inputs=extra, n_extra=1 if extra is not None else 0)
+                       output_init=str(model_cfg.get("output_init", "xavier")))
         self._warped_time = self.net.warped_time  # the bare network's time warp (self.net may wrap it below)
         if bool(model_cfg.get("dry_beyond_reach", False)) and scene.dimension == 2:
             self.net = KinematicDryMask(self.net, scene, float(model_cfg.get("reach_margin", 0.02)),
