@@ -84,6 +84,7 @@ RUNS = {
     "data_free loss.w_data=50 (seeds 0, 1)": seeds("s8_wdata", 0, 1),
     "data_free loss.late_weight=30 (seeds 0, 1)": seeds("s8_lw30", 0, 1),
     "data_free physics.friction_law=projection loss.late_weight=30 (seeds 0, 1)": seeds("s8_projlw30", 0, 1),
+    "data_free model.hard_ic_time=0.0025 (seeds 0, 1)": seeds("s8_ict25", 0, 1),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "volume_ratio_final",
         "area_excess_pct", "mean_speed_peak_m_s")
