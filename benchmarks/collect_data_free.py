@@ -1,4 +1,5 @@
-"""Assemble benchmarks/results/data_free_summary.csv and ablation_data_free_c4.csv from the data-free runs.
+"""Assemble benchmarks/results/data_free_summary.csv, ablation_data_free_c4.csv (the 8,000-point preset) and
+ablation_data_free_c4_preset.csv (today's preset) from the data-free runs.
 
 The runs are the README commands ("2D without deposit data"): the single C4 run in outputs/df_p_r250
 (`python train.py experiment=data_free hydra.run.dir=outputs/df_p_r250`), the sweeps multirun/data_free_piles,
@@ -69,3 +70,16 @@ for experiment, case, seed, run, overrides in runs:
                  "overrides": overrides, "job_dir": run})
 pd.concat([summary, pd.DataFrame(rows)], ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
 print(f"{len(rows)} session-7 runs added")
+
+# session 8: the ablation of the preset since commit 08266fb (16,000 points, start from rest, bounded volume term),
+# seed 0, one thread each, the two sweeps side by side:
+# python train.py -m experiment=data_free +ablation=full,no_hard_ic,no_volume,no_time_warp,sharp_rim,xavier_init
+# hydra.sweep.dir=multirun/ablation8_a and +ablation=plain_volume,domain_collocation,beta_time,mixed_time,no_ema,causal
+# hydra.sweep.dir=multirun/ablation8_b
+parts = []
+for sweep in ("multirun/ablation8_a", "multirun/ablation8_b"):
+    if Path(f"{sweep}/summary.csv").is_file():
+        d = pd.read_csv(f"{sweep}/summary.csv"); d["job_dir"] = sweep + "/" + d["job"].astype(str); parts.append(d)
+if parts:
+    pd.concat(parts, ignore_index=True).to_csv(R / "ablation_data_free_c4_preset.csv", index=False)
+    print(f"ablation of today's preset: {sum(len(p) for p in parts)} runs")
