@@ -12,37 +12,49 @@ import json
 import pandas as pd
 from pathlib import Path
 R = Path("benchmarks/results")
+
+
+def sweep_rows(sweep: str) -> pd.DataFrame:
+    """A multirun sweep's summary.csv with each job's folder."""
+    d = pd.read_csv(f"{sweep}/summary.csv")
+    d["job_dir"] = sweep + "/" + d["job"].astype(str)
+    return d
+
+
+def single_rows(runs) -> pd.DataFrame:
+    """One row per single run: (fixed columns, run folder) -> its metrics.json between them (skipped if missing)."""
+    rows = []
+    for columns, run in runs:
+        path = Path(run) / "metrics.json"
+        if not path.is_file():
+            print(f"skipped {run}: no metrics.json")
+            continue
+        rows.append({"job": "single", "experiment": columns.pop("experiment"), **json.loads(path.read_text()),
+                     **columns, "job_dir": run})
+    return pd.DataFrame(rows)
+
+
 c4 = json.loads(Path("outputs/df_p_r250/metrics.json").read_text())
 c4_row = {"job": "single", "status": c4["status"], "experiment": "data_free", "case": "c4", **c4, "job_dir": "outputs/df_p_r250"}
-parts = [pd.DataFrame([c4_row])]
-for sweep in ("multirun/data_free_piles", "multirun/data_free_strips"):
-    d = pd.read_csv(f"{sweep}/summary.csv"); d["job_dir"] = sweep + "/" + d["job"].astype(str); parts.append(d)
-pd.concat(parts, ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
+summary = [pd.DataFrame([c4_row]), sweep_rows("multirun/data_free_piles"), sweep_rows("multirun/data_free_strips")]
 full = dict(c4_row, ablation="full", job_dir="outputs/df_p_r250")
 parts = [pd.DataFrame([full])]
 for sweep in ("multirun/ablation_data_free_a", "multirun/ablation_data_free_b"):
     if Path(f"{sweep}/summary.csv").is_file():
-        d = pd.read_csv(f"{sweep}/summary.csv"); d["job_dir"] = sweep + "/" + d["job"].astype(str); parts.append(d)
+        parts.append(sweep_rows(sweep))
 pd.concat(parts, ignore_index=True).to_csv(R / "ablation_data_free_c4.csv", index=False)
 
 # the strips with half-uniform times (single runs, python train.py experiment=data_free case=... data.time_distribution=log_mixed)
-summary = pd.read_csv(R / "data_free_summary.csv")
-rows = []
-for case, run in (("pseudo2d_15", "df_s15_logmix"), ("pseudo2d_20", "df_s20_logmix"), ("pseudo2d_30", "df_s30_logmix")):
-    m = json.loads(Path(f"outputs/{run}/metrics.json").read_text())
-    rows.append({"job": "single", "experiment": "data_free", **m, "case": case,
-                 "overrides": "data.time_distribution=log_mixed", "job_dir": f"outputs/{run}"})
-for seed in (1, 2):
-    run = f"df_s15_logmix_seed{seed}"
-    m = json.loads(Path(f"outputs/{run}/metrics.json").read_text())
-    rows.append({"job": "single", "experiment": "data_free", **m, "case": "pseudo2d_15", "seed": seed,
-                 "overrides": "data.time_distribution=log_mixed", "job_dir": f"outputs/{run}"})
-parts = [summary, pd.DataFrame(rows)]
+LOG_MIXED = "data.time_distribution=log_mixed"
+runs = [({"experiment": "data_free", "case": case, "overrides": LOG_MIXED}, f"outputs/{run}")
+        for case, run in (("pseudo2d_15", "df_s15_logmix"), ("pseudo2d_20", "df_s20_logmix"), ("pseudo2d_30", "df_s30_logmix"))]
+runs += [({"experiment": "data_free", "case": "pseudo2d_15", "seed": seed, "overrides": LOG_MIXED},
+          f"outputs/df_s15_logmix_seed{seed}") for seed in (1, 2)]
+summary.append(single_rows(runs))
 for sweep in ("multirun/data_free_piles_16k", "multirun/data_free_strips_16k"):
-    d = pd.read_csv(f"{sweep}/summary.csv"); d["job_dir"] = sweep + "/" + d["job"].astype(str)
-    d["overrides"] = "data.n_collocation=16000"; parts.append(d)
-pd.concat(parts, ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
-print("strips and 16,000-point sweeps added")
+    d = sweep_rows(sweep)
+    d["overrides"] = "data.n_collocation=16000"
+    summary.append(d)
 
 # session 7: the piles' preset since commit 08266fb (model.output_init=zero, loss.volume_within_reach=true), one
 # thread each, two side by side: python train.py experiment=data_free case=c1|c2|c3 [seed=1] [overrides]
@@ -59,27 +71,18 @@ runs += [("data_free_strip", case, 0, f"outputs/s7_df/{case}", STRIP) for case i
 runs += [("data_free_strip", "pseudo2d_15", 0, "outputs/s7_df/pseudo2d_15_xavier", STRIP + " + model.output_init=xavier")]
 runs += [("data_free_strip", case, 0, f"outputs/s7_df/{case}_no_vr", STRIP + " + loss.volume_within_reach=false")
          for case in ("pseudo2d_15", "pseudo2d_20", "pseudo2d_30")]
-summary = pd.read_csv(R / "data_free_summary.csv")
-rows = []
-for experiment, case, seed, run, overrides in runs:
-    path = Path(run) / "metrics.json"
-    if not path.is_file():
-        print(f"skipped {run}: no metrics.json")
-        continue
-    rows.append({"job": "single", "experiment": experiment, **json.loads(path.read_text()), "case": case, "seed": seed,
-                 "overrides": overrides, "job_dir": run})
-pd.concat([summary, pd.DataFrame(rows)], ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
-print(f"{len(rows)} session-7 runs added")
+session7 = single_rows([({"experiment": e, "case": c, "seed": s, "overrides": o}, run) for e, c, s, run, o in runs])
+summary.append(session7)
+pd.concat(summary, ignore_index=True).to_csv(R / "data_free_summary.csv", index=False)
+print(f"strips, 16,000-point sweeps and {len(session7)} session-7 runs added")
 
 # session 8: the ablation of the preset since commit 08266fb (16,000 points, start from rest, bounded volume term),
 # seed 0, one thread each, the two sweeps side by side:
 # python train.py -m experiment=data_free +ablation=full,no_hard_ic,no_volume,no_time_warp,sharp_rim,xavier_init
 # hydra.sweep.dir=multirun/ablation8_a and +ablation=plain_volume,domain_collocation,beta_time,mixed_time,no_ema,causal
 # hydra.sweep.dir=multirun/ablation8_b
-parts = []
-for sweep in ("multirun/ablation8_a", "multirun/ablation8_b"):
-    if Path(f"{sweep}/summary.csv").is_file():
-        d = pd.read_csv(f"{sweep}/summary.csv"); d["job_dir"] = sweep + "/" + d["job"].astype(str); parts.append(d)
+parts = [sweep_rows(sweep) for sweep in ("multirun/ablation8_a", "multirun/ablation8_b")
+         if Path(f"{sweep}/summary.csv").is_file()]
 if parts:
     pd.concat(parts, ignore_index=True).to_csv(R / "ablation_data_free_c4_preset.csv", index=False)
     print(f"ablation of today's preset: {sum(len(p) for p in parts)} runs")

@@ -1,17 +1,5 @@
-# The paper's 2D weights: w_pde = w_ic = w_bc = 1, w_data = 50
-w_pde: 1.0
-w_ic: 1.0
-w_bc: 1.0
+# The paper's 2D weights: w_pde = w_ic = w_bc = 1, w_data = 50 (every other key as in loss/default)
+defaults:
+  - default
+  - _self_
 w_data: 50.0
-# 2D global volume constraint: mean over a few times of ((V(t) - V0) / V0)^2 (0: off, the paper)
-w_volume: 0.0
-# causal time weighting of the PDE residual (Wang et al. 2022; models/causal.py): chunk i of causal_chunks equal
-# time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
-causal_eps: 0.0
-causal_chunks: 16
-# 2D: the volume term counts only the depth within the front-speed bound r(t) + 2 cm of the initial footprint
-# (data/envelope.py), so a film beyond it cannot stand in for mass the pile has lost
-volume_within_reach: false
-# the squared PDE residuals at t >= late_time (scene time units) weighted late_weight (1: off, the paper)
-late_weight: 1.0
-late_time: 0.3
