@@ -158,12 +158,18 @@ def early_diagnostics(scene, fields) -> dict[str, float]:
 
 
 def main() -> None:
+    # outputs/ and multirun/ are not in git: a run folder that is gone (a fresh clone) keeps its row from the CSV
+    # already written, so collecting one session's runs does not drop the earlier sessions' rows
+    target = RESULTS / "data_free_seeds_c4.csv"
+    previous = pd.read_csv(target) if target.is_file() else pd.DataFrame(columns=["run_dir", "variant"])
     rows = []
     for variant, dirs in RUNS.items():
         for run in dirs:
             path = Path(run) / "metrics.json"
             if not path.is_file():
-                print(f"skipped {run}: no metrics.json")
+                kept = previous[(previous.run_dir == run) & (previous.variant == variant)]
+                print(f"{run}: no metrics.json, " + ("row kept from the CSV" if len(kept) else "skipped"))
+                rows.extend(kept.to_dict("records"))
                 continue
             metrics = json.loads(path.read_text())
             if "holdout_loss" not in metrics:
@@ -172,16 +178,21 @@ def main() -> None:
             rows.append({"variant": variant, "seed": int(OmegaConf.load(Path(run) / ".hydra" / "config.yaml").seed),
                          **{k: metrics.get(k) for k in KEEP},
                          **{k: v for k, v in metrics.items() if k.startswith("holdout_loss")}, **diagnostics(run), "git_commit": info.get("git_commit"), "run_dir": run})
-    # the reference's own sheet, for comparison (one row, variant "reference")
-    cfg = OmegaConf.load(Path(RUNS["data_free (16,000 points, the preset since ab4cf8b)"][0]) / ".hydra" / "config.yaml")
-    scene = build_scene(cfg.case)
-    ref = load_or_compute(scene, cfg.reference)
-    rows.append({"variant": "reference", **sheet_diagnostics(ref.h, ref.t, scene.wet_threshold),
-                 **early_diagnostics(scene, {"x": ref.x, "y": ref.y, "t": ref.t, "h": ref.h})})
+    # the reference's own sheet, for comparison (one row, variant "reference"), from any run's C4 config present
+    present = [Path(run) for dirs in RUNS.values() for run in dirs if (Path(run) / ".hydra" / "config.yaml").is_file()]
+    if present:
+        cfg = OmegaConf.load(present[0] / ".hydra" / "config.yaml")
+        scene = build_scene(cfg.case)
+        ref = load_or_compute(scene, cfg.reference)
+        rows.append({"variant": "reference", **sheet_diagnostics(ref.h, ref.t, scene.wet_threshold),
+                     **early_diagnostics(scene, {"x": ref.x, "y": ref.y, "t": ref.t, "h": ref.h})})
+    else:
+        rows.extend(previous[previous.variant == "reference"].to_dict("records"))
     frame = pd.DataFrame(rows)
-    frame.to_csv(RESULTS / "data_free_seeds_c4.csv", index=False)
+    frame.to_csv(target, index=False)
     print(frame.drop(columns=["run_dir", "git_commit"]).round(4).to_string(index=False))
-    print("reference: " + ", ".join(f"{k} {v:.3f}" for k, v in rows[-1].items() if k != "variant"))
+    reference = frame[frame.variant == "reference"].dropna(axis=1).drop(columns="variant")
+    print("reference: " + ", ".join(f"{k} {v:.3f}" for k, v in reference.iloc[0].items()))
     for variant, sub in frame[frame.variant != "reference"].groupby("variant", sort=False):
         rho = sub["holdout_loss"].rank().corr(sub["iou_mean"].rank())
         print(f"{variant}: {len(sub)} runs, IoU mean {sub.iou_mean.mean():.3f} min {sub.iou_mean.min():.3f} max "
