@@ -64,6 +64,10 @@ def test_every_case_file_composes():
         ("loss.late_weight=-1", "loss.late_weight=-1 must be >= 0"),
         ("model.hard_ic_depth_power=0.5", "model.hard_ic_depth_power=0.5 must be >= 1"),
         ("model.hard_ic_depth_power=square", "model.hard_ic_depth_power='square' must be a number"),
+        ("model.split_time=-0.3", "model.split_time=-0.3 must be >= 0 (0: one network)"),
+        ("model.split_width=0", "model.split_width=0 must be > 0"),
+        ("physics.depth_floor=-1e-3", "physics.depth_floor=-0.001 must be >= 0"),
+        ("trainer.keep_freed_memory=sometimes", "trainer.keep_freed_memory='sometimes' must be true or false"),
     ],
 )
 def test_bad_values_raise_a_config_error(override, message):
@@ -156,3 +160,12 @@ def test_data_free_strip_preset_is_the_data_free_one_with_half_uniform_times_800
     validate(strip)
     assert OmegaConf.to_container(strip, resolve=True) == OmegaConf.to_container(free, resolve=True)
     assert compose(["experiment=data_free_strip"]).case.name == "pseudo2d_15"
+
+
+def test_keep_freed_memory_sets_glibcs_thresholds_where_there_is_glibc():
+    import platform
+
+    from avalanche_pinn.allocator import keep_freed_memory
+
+    glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
+    assert keep_freed_memory() is glibc

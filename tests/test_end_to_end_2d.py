@@ -124,14 +124,17 @@ def test_hard_ic_run_has_no_ic_term_and_keeps_the_pile_at_t0(tmp_path):
     assert abs(fields["h"][0].max() - 0.215) < 1e-6
 
 
-def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path):
+@pytest.mark.parametrize("extra", [[], ["model.split_time=0.3"]], ids=["one_network", "time_split"])
+def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path, extra):
     """metrics.json carries the final network's training objective on the fixed held-out points; rebuilding the run
-    from its config and last.ckpt (pipeline.score_run) gives the same number, term by term."""
+    from its config and last.ckpt (pipeline.score_run) gives the same number, term by term (also with the late
+    network of model.split_time)."""
     from omegaconf import OmegaConf
 
     from avalanche_pinn.pipeline import score_run
 
-    overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))]]
+    overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))],
+                 *extra]
     cfg = compose(overrides)
     metrics = train(cfg, tmp_path)
     terms = {k: v for k, v in metrics.items() if k.startswith("holdout_loss_")}

@@ -395,3 +395,69 @@ def test_zero_output_init_starts_from_rest_with_a_uniform_depth():
     # the last layer still gets a gradient, so training moves off rest (the hidden layers follow once it has)
     out.sum().backward()
     assert net.layers[-1].weight.grad.abs().sum() > 0
+
+
+def _split_network(scene, split_time=0.3, width=0.05):
+    from avalanche_pinn.models.time_split import TimeSplitNetwork
+
+    torch.manual_seed(3)
+    early = MLP(scene.lower, scene.upper, ("h", "u", "v"), 12, 2, "softplus", time_warp=0.01).double()
+    net = TimeSplitNetwork(early, split_time, width)
+    with torch.no_grad():  # the late network starts as a copy: make it differ, as after training
+        for p in net.late.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    return net
+
+
+def test_time_split_network_joins_two_networks_smoothly_and_its_tangents_match_autograd():
+    """N = (1 - g) N_early + g N_late: the early network alone before t_c - w, the late one after t_c + w, C2 gate
+    in between; forward tangents (including dg/dt (N_late - N_early)) match reverse mode across the join, under
+    the hard IC too, and the residuals agree across derivative strategies."""
+    from avalanche_pinn.models.constraints import HardInitialCondition
+    from avalanche_pinn.models.time_split import TimeSplitNetwork
+    from avalanche_pinn.scenes import build_scene
+    from conftest import compose
+
+    scene = build_scene(compose(["case=c4"]).case)
+    net = _split_network(scene)
+    t = torch.tensor([0.0, 0.2, 0.25, 0.3, 0.35, 0.6], dtype=torch.float64)
+    g, dg = net.gate(t)
+    torch.testing.assert_close(g, torch.tensor([0, 0, 0, 0.5, 1, 1], dtype=torch.float64))
+    assert float(dg[3]) == pytest.approx(30 / 16 / 0.1)  # 30 s^2 (1 - s)^2 / (2 w) at s = 1/2
+    # the gate's derivative is its finite difference
+    s = torch.linspace(0.26, 0.34, 9, dtype=torch.float64)
+    fd = (net.gate(s + 1e-6)[0] - net.gate(s - 1e-6)[0]) / 2e-6
+    torch.testing.assert_close(net.gate(s)[1], fd, rtol=1e-6, atol=1e-6)
+    pts = torch.rand(80, 3, dtype=torch.float64)
+    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
+    pts = lo + (hi - lo) * pts
+    pts[:, 2] = torch.linspace(0.0, 0.6, 80, dtype=torch.float64)  # before, across and after the join
+    out = net(pts)
+    early, late = pts[:, 2] <= 0.25, pts[:, 2] >= 0.35
+    torch.testing.assert_close(out[early], net.early(pts[early]))
+    torch.testing.assert_close(out[late], net.late(pts[late]))
+    assert_tangents_match_reverse_mode(net, pts)
+    assert_tangents_match_reverse_mode(HardInitialCondition(net, scene, 0.005, edge_width=0.005), pts)
+    constants = sh2d.Constants2D.from_scene(scene, 1e-3, 1e-3)
+    results = {k: derivatives.residuals_2d(net, constants, pts, k) for k in derivatives.STRATEGIES}
+    for strategy in ("jacobian", "per_flux"):
+        for name, value in results["forward"].items():
+            torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)
+    # a fresh split starts as the single network, and each part's weights get gradients only where it counts
+    fresh = TimeSplitNetwork(net.early, 0.3, 0.05)
+    torch.testing.assert_close(fresh(pts), net.early(pts))
+    fresh(pts[early]).square().sum().backward()
+    assert all(p.grad is None or not p.grad.any() for p in fresh.late.parameters())
+    assert any(p.grad is not None and p.grad.any() for p in fresh.early.parameters())
+
+
+@pytest.mark.parametrize("law", ["regularized", "projection"])
+def test_residuals_per_unit_depth_are_the_conservative_ones_over_h_plus_the_floor(law):
+    x, y, t = (torch.linspace(-1, 1, 30, dtype=torch.float64) for _ in range(3))
+    h, u, v = fields(x, y, t, torch)
+    f = sh2d.Fields2D(h, u, v, *(0.1 * torch.cos(k * x + y) for k in range(1, 10)))
+    conservative = dataclasses.replace(C, friction_law=law)
+    per_depth = dataclasses.replace(conservative, depth_floor=2e-3)
+    a, b = sh2d.residuals(f, conservative), sh2d.residuals(f, per_depth)
+    for name in ("mass", "x_momentum", "y_momentum"):
+        torch.testing.assert_close(b[name], a[name] / (h + 2e-3))

@@ -32,3 +32,8 @@ h_bias_init: 0.0
 dry_beyond_reach: false
 reach_margin: 0.02   # m
 reach_width: 0.005   # m
+# split_time > 0: two networks joined smoothly in time, N = (1 - g) N_early + g N_late, g rising from 0 to 1 over
+# [split_time - split_width, split_time + split_width] (scene time units); N_late starts as a copy of N_early and has
+# its own weights (and Adam statistics) for the late deposit (models/time_split.py). 0: one network (the paper)
+split_time: 0.0
+split_width: 0.05

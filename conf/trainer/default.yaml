@@ -15,3 +15,6 @@ val_every: 1000
 ckpt_every: 1000
 log_every: 50
 progress_bar: true
+# glibc (Linux): keep freed heap blocks for the next step instead of returning them to the OS (avalanche_pinn/
+# allocator.py; the arithmetic is unchanged). Once set it holds for the rest of the process
+keep_freed_memory: true

@@ -45,6 +45,8 @@ class ModelConfig:
     reach_margin: float = 0.02
     reach_width: float = 0.005
     output_init: str = "xavier"
+    split_time: float = 0.0
+    split_width: float = 0.05
 
     def __post_init__(self):
         _require(self.output_init in ("xavier", "zero"), f"model.output_init={self.output_init!r}: expected xavier|zero")
@@ -58,6 +60,10 @@ class ModelConfig:
         _number("model", "hard_ic_depth_power", self.hard_ic_depth_power)
         _require(self.hard_ic_depth_power >= 1, f"model.hard_ic_depth_power={self.hard_ic_depth_power} must be >= 1")
         _number("model", "time_warp", self.time_warp)
+        for k in ("split_time", "split_width"):
+            _number("model", k, getattr(self, k))
+        _require(self.split_time >= 0, f"model.split_time={self.split_time} must be >= 0 (0: one network)")
+        _require(self.split_width > 0, f"model.split_width={self.split_width} must be > 0")
         _require(self.time_warp >= 0, f"model.time_warp={self.time_warp} must be >= 0 (0: off)")
         _require(self.hard_ic_edge_width >= 0, f"model.hard_ic_edge_width={self.hard_ic_edge_width} must be >= 0")
         _require(self.output_scaling in ("none", "scene"), f"model.output_scaling={self.output_scaling!r}: expected none|scene")
@@ -190,8 +196,11 @@ class TrainerConfig:
     ckpt_every: int = 1000
     log_every: int = 50
     progress_bar: bool = True
+    keep_freed_memory: bool = True
 
     def __post_init__(self):
+        _require(isinstance(self.keep_freed_memory, bool),
+                 f"trainer.keep_freed_memory={self.keep_freed_memory!r} must be true or false")
         for k in ("epochs", "val_every", "ckpt_every", "log_every"):
             _number("trainer", k, getattr(self, k), int)
             _require(getattr(self, k) >= 1, f"trainer.{k}={getattr(self, k)} must be >= 1")
@@ -214,8 +223,12 @@ class PhysicsConfig:
     shear_smoothing: float = 1e-2
     compile: bool = False
     friction_law: str = "regularized"
+    depth_floor: float = 0.0
 
     def __post_init__(self):
+        _number("physics", "depth_floor", self.depth_floor)
+        _require(self.depth_floor >= 0,
+                 f"physics.depth_floor={self.depth_floor} must be >= 0 (0: the conservative form)")
         _require(self.friction_law in FRICTION_LAWS,
                  f"physics.friction_law={self.friction_law!r}: expected one of {', '.join(FRICTION_LAWS)}")
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")

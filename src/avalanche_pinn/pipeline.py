@@ -23,6 +23,7 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 from omegaconf import DictConfig, OmegaConf
 
 from . import io
+from .allocator import keep_freed_memory
 from .config import ConfigError, validate
 from .data.datamodule import PointsDataModule
 from .evaluation import figures
@@ -206,6 +207,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     run_dir = Path(run_dir)
     started = time.perf_counter()
     validate(cfg)  # ConfigError before any work
+    if cfg.trainer.get("keep_freed_memory", True):
+        keep_freed_memory()
     try:
         scene = build_scene(cfg.case)
     except ValueError as err:

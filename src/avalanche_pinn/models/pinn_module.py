@@ -18,6 +18,7 @@ from ..physics.sh2d import Constants2D
 from . import derivatives
 from .causal import causal_loss
 from .constraints import HardInitialCondition, KinematicDryMask
+from .time_split import TimeSplitNetwork
 from .mlp import MLP
 
 
@@ -42,6 +43,8 @@ class PINNModule(L.LightningModule):
                        time_warp=float(model_cfg.get("time_warp", 0.0)),
                        output_init=str(model_cfg.get("output_init", "xavier")))
         self._warped_time = self.net.warped_time  # the bare network's time warp (self.net may wrap it below)
+        if float(model_cfg.get("split_time", 0.0)) > 0:
+            self.net = TimeSplitNetwork(self.net, float(model_cfg["split_time"]), float(model_cfg.get("split_width", 0.05)))
         if bool(model_cfg.get("dry_beyond_reach", False)) and scene.dimension == 2:
             self.net = KinematicDryMask(self.net, scene, float(model_cfg.get("reach_margin", 0.02)),
                                         float(model_cfg.get("reach_width", 0.005)))
@@ -62,7 +65,8 @@ class PINNModule(L.LightningModule):
         else:
             self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
                                                     float(physics_cfg["shear_smoothing"]),
-                                                    str(physics_cfg.get("friction_law", "regularized")))
+                                                    str(physics_cfg.get("friction_law", "regularized")),
+                                                    float(physics_cfg.get("depth_floor", 0.0)))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
         # 2D: the volume term counts only the depth inside the front-speed bound (data/envelope.py) plus a margin
         self.volume_within_reach = bool(loss_cfg.get("volume_within_reach", False)) and scene.dimension == 2
