@@ -75,7 +75,7 @@ RUNS = {
     "data_free model.output_init=zero": seeds("s7_zinit"),
     # seeds 0-3 with both as overrides, 4-5 with the preset they then became (commit 08266fb): the same config
     "data_free model.output_init=zero loss.volume_within_reach=true (the preset since 08266fb)":
-        seeds("s7_zvr", 0, 1, 2, 3, 4, 5),
+        seeds("s7_zvr", 0, 1, 2, 3, 4, 5) + seeds("s9_seeds", 6, 7, 8, 9),  # seeds 6-9: session 9, the same preset
     "data_free (the preset since 08266fb) model.dry_beyond_reach=true": seeds("s7_zvrdry"),
     # session 8 (hydra.run.dir=outputs/s8_<name>/seedS; seeds 0, 1)
     "data_free trainer.epochs=2500 (seeds 0, 1)": seeds("s8_ep2500", 0, 1),
@@ -85,6 +85,10 @@ RUNS = {
     "data_free loss.late_weight=30 (seeds 0, 1)": seeds("s8_lw30", 0, 1),
     "data_free physics.friction_law=projection loss.late_weight=30 (seeds 0, 1)": seeds("s8_projlw30", 0, 1),
     "data_free model.hard_ic_time=0.0025 (seeds 0, 1)": seeds("s8_ict25", 0, 1),
+    # session 9 (hydra.run.dir=outputs/s9_<name>/seedS): the preset again (seed 0: bit-identical to s7_zvr/seed0)
+    "data_free (the preset, session 9 rerun; seed 0)": seeds("s9_base", 0),
+    "data_free loss.late_weight=300 (seed 0)": seeds("s9_lw300", 0),
+    "data_free model.split_time=0.3 (seeds 0, 1)": seeds("s9_split30", 0, 1),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "volume_ratio_final",
         "area_excess_pct", "mean_speed_peak_m_s")
