@@ -291,10 +291,11 @@ def test_1d_local_friction_stops_for_any_scene_below_the_friction_angle(zeta, ga
 
 
 # ---------------------------------------------------------------------------------------------------- detection
-def _inject_2d(monkeypatch, at_call, field, cell, value):
+def _inject_2d(monkeypatch, at_call, field, cell, value, persistent=False):
     """Wrap solver2d.explicit_stage: on its `at_call`-th call (1-based; 2 calls per step, the 2nd is the RK2
-    average's stage) set the output `field` ('h' | 'hu' | 'hv') at box cell `cell` to `value` (or multiply if
-    value is a ('x', factor) pair) and mark the cell as not held by friction."""
+    average's stage; with `persistent`, on every call from then on) set the output `field` ('h' | 'hu' | 'hv') at
+    box cell `cell` to `value` (or multiply if value is a ('x', factor) pair) and mark the cell as not held by
+    friction."""
     real = solver2d.explicit_stage
     calls = {"n": 0}
     k = {"h": 0, "hu": 1, "hv": 2}[field]
@@ -302,7 +303,7 @@ def _inject_2d(monkeypatch, at_call, field, cell, value):
     def stage(*args, **kwargs):
         out = list(real(*args, **kwargs))
         calls["n"] += 1
-        if calls["n"] == at_call:
+        if calls["n"] == at_call or (persistent and calls["n"] > at_call):
             a = out[k].copy()
             a[cell] = a[cell] * value[1] if isinstance(value, tuple) else value
             out[k] = a
@@ -407,14 +408,20 @@ def test_2d_forced_time_step_past_the_cfl_limit_is_reported():
 @pytest.mark.parametrize("last", [False, True])
 def test_2d_sudden_speed_jump_is_reported_as_a_blow_up(monkeypatch, last):
     """A finite but absurd momentum (x 1e4 in one cell: speeds grow 1e4-fold within a step) is caught by the
-    check on the state the step produced: at the next step, or after the loop when it is the last step."""
+    check on the state the step produced: once, the step is redone with a smaller dt (STEP_RETRIES) and the run goes
+    on; every time, it is reported at the next step, or after the loop when it is the last step."""
     scene = _c4_scene()
     s = ref(wet_box=False)
-    n_steps = solve_2d(scene, s).stats["steps"]
+    healthy = solve_2d(scene, s).stats
+    n_steps = healthy["steps"]
+    assert healthy["retried_steps"] == 0
     grid = Grid2D.for_scene(scene, s.dx)
     i, j = int(np.argmin(np.abs(grid.x - 0.1))), int(np.argmin(np.abs(grid.y)))
     step = n_steps if last else 9
-    _inject_2d(monkeypatch, 2 * step, "hu", (i, j), ("x", 1e4))
+    with monkeypatch.context() as once:
+        _inject_2d(once, 2 * step, "hu", (i, j), ("x", 1e4))
+        assert solve_2d(scene, s).stats["retried_steps"] == 1
+    _inject_2d(monkeypatch, 2 * step, "hu", (i, j), ("x", 1e4), persistent=True)
     with pytest.raises(SolverBlowUp) as e:
         solve_2d(scene, s)
     err = e.value
@@ -428,8 +435,21 @@ def test_2d_blow_up_threshold_is_live(monkeypatch):
     scene = _c4_scene()
     r = solve_2d(scene, ref())
     monkeypatch.setattr(solver2d, "BLOWUP_COURANT", 0.5 * r.stats["courant_post_max"])
+    monkeypatch.setattr(solver2d, "STEP_RETRIES", 0)  # a redone step would pass the lowered threshold
     with pytest.raises(SolverBlowUp, match="blow-up"):
         solve_2d(scene, ref())
+
+
+def test_2d_thin_pile_whose_rim_starts_late_comes_to_rest():
+    """Found by the property test below it (the seed of a clean clone's CI run): a 16 mm pile on a 6 deg slope whose
+    upslope rim starts moving in the second step put ~16 m/s into a 1e-6 m cell at a dt within the CFL limit of the
+    state it started from (Courant 33 on the state it produced): the step is redone at a smaller dt and the deposit
+    comes to rest."""
+    r = solve_2d(pile(zeta_deg=6.0, delta_deg=12.0, phi_deg=10.0, H0_m=0.015625, R0_m=0.09765625, t_max=2.0), ref())
+    check_2d(r)
+    check_rest_2d(r)
+    assert r.stats["retried_steps"] >= 1
+    assert r.stats["courant_post_max"] <= solver2d.BLOWUP_COURANT
 
 
 def test_1d_non_finite_state_is_reported_with_time_step_and_cell(monkeypatch):

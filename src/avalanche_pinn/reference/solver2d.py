@@ -44,6 +44,12 @@ COURANT_LIMIT = 1.0  # dt * max rate on the state a step starts from: the scheme
 # H0); <= 0.9 at cfl <= 0.5), see docs/stress.md. A genuine blow-up grows geometrically and passes any such bound
 # within a few steps; the largest value a run reached is stats['courant_post_max'].
 BLOWUP_COURANT = 10.0
+# A step whose own state passes BLOWUP_COURANT is redone from the same start with dt / 4, up to this many times,
+# before the run is stopped as a blow-up. Found by the property tests: a thin pile on a gentle slope (H0 = 16 mm) whose
+# upslope rim starts moving in its second step puts ~16 m/s into a 1e-6 m cell at a dt that was within the CFL limit
+# of the state it started from (at rest); a quarter of that dt is stable. A step that passes is never redone, so runs
+# that never needed it are unchanged to the bit (stats['retried_steps'] counts the redone steps).
+STEP_RETRIES = 3
 
 
 class SolverBlowUp(FloatingPointError):
@@ -475,6 +481,7 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
     t_prev, dt_prev, prev_box = 0.0, None, None
     courant_max = 0.0  # largest Courant number of a step on the state it started from (cfl; less if cut by an output)
     courant_post_max = 0.0  # ... on the state it produced
+    retried_steps = 0  # steps redone with a smaller dt (STEP_RETRIES)
 
     def blowup_non_finite(i_off, j_off, h, hu, hv, rfield=None):
         if pool is not None:
@@ -565,26 +572,38 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
                        f"(reference.cfl={s.cfl:g})", steps + 1, before=True)
         courant_max = max(courant_max, rate * dt)
 
-        h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter, pool)
-        w_h = h0b.copy()
-        w_hu = hu0b.copy()
-        w_hv = hv0b.copy()
-        w_h[G:-G, G:-G] = h1
-        w_hu[G:-G, G:-G] = hu1
-        w_hv[G:-G, G:-G] = hv1
-        for a in (w_h, w_hu, w_hv):
-            _fill_ghosts(a, *edges)
-        h2, hu2, hv2, b2, held2 = explicit_stage(w_h, w_hu, w_hv, dt, dx, dy, ph, s.order, s.limiter, pool)
-        hn = 0.5 * (h0b[G:-G, G:-G] + h2)
-        hun = 0.5 * (hu0b[G:-G, G:-G] + hu2)
-        hvn = 0.5 * (hv0b[G:-G, G:-G] + hv2)
-        dry = hn <= ph.h_dry
-        if held2 is not None:
-            # friction held the cell at the end of the step: it stays at rest (the RK average alone would only
-            # halve its momentum each step, a numerical creep that never stops)
-            dry |= held2
-        hun = np.where(dry, 0.0, hun)
-        hvn = np.where(dry, 0.0, hvn)
+        # the active box's cells within the step's box (the cells the post-step check looks at)
+        check = (slice(a0 - i0, a1 - i0), slice(b0 - j0, b1 - j0))
+        for attempt in range(STEP_RETRIES + 1):
+            h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter, pool)
+            w_h = h0b.copy()
+            w_hu = hu0b.copy()
+            w_hv = hv0b.copy()
+            w_h[G:-G, G:-G] = h1
+            w_hu[G:-G, G:-G] = hu1
+            w_hv[G:-G, G:-G] = hv1
+            for a in (w_h, w_hu, w_hv):
+                _fill_ghosts(a, *edges)
+            h2, hu2, hv2, b2, held2 = explicit_stage(w_h, w_hu, w_hv, dt, dx, dy, ph, s.order, s.limiter, pool)
+            hn = 0.5 * (h0b[G:-G, G:-G] + h2)
+            hun = 0.5 * (hu0b[G:-G, G:-G] + hu2)
+            hvn = 0.5 * (hv0b[G:-G, G:-G] + hv2)
+            dry = hn <= ph.h_dry
+            if held2 is not None:
+                # friction held the cell at the end of the step: it stays at rest (the RK average alone would only
+                # halve its momentum each step, a numerical creep that never stops)
+                dry |= held2
+            hun = np.where(dry, 0.0, hun)
+            hvn = np.where(dry, 0.0, hvn)
+            if attempt == STEP_RETRIES:
+                break  # the check at the next step (or after the loop) reports it
+            post = rate_field(hn[check], hun[check], hvn[check], dx, dy, ph)
+            post_rate = float(post.max()) if post.size else 0.0
+            # a non-finite state is not redone: it is reported below with its cell
+            if not (math.isfinite(post_rate) and post_rate * dt > BLOWUP_COURANT):
+                break
+            dt *= 0.25
+            retried_steps += 1
         # a step from rest that changed nothing: then no later step changes anything either (at rest the mass
         # fluxes between resting cells are zero and the Coulomb hold compares two impulses that both scale with dt).
         # It happens when the yield test of active_bbox (centred slopes) calls a rim cell unheld that the scheme's
@@ -636,6 +655,7 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         "stationary_at_end": bool(stationary),
         "courant_max": float(courant_max),
         "courant_post_max": float(courant_post_max),
+        "retried_steps": retried_steps,
         "t_reached": float(t),
         "nx": nx,
         "ny": ny,
