@@ -8,34 +8,25 @@ Usage: python -m benchmarks.allocator [--experiment data_free] [--epochs 150] [-
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import subprocess
-import sys
-import time
 
 import pandas as pd
 
-from benchmarks.run import RESULTS, ROOT, RUNS, machine_label
+from benchmarks.run import RESULTS, RUNS, machine_label, train_job
 
 
 def job(experiment: str, epochs: int, keep: bool, threads: int) -> dict:
-    run_dir = RUNS / f"allocator_{'on' if keep else 'off'}"
-    args = [sys.executable, str(ROOT / "train.py"), f"experiment={experiment}", f"trainer.epochs={epochs}",
-            "trainer.lbfgs_steps=0", f"trainer.val_every={10 * epochs}", "trainer.progress_bar=false",
-            "trainer.accelerator=cpu", f"trainer.keep_freed_memory={str(keep).lower()}", f"hydra.run.dir={run_dir}"]
+    setting = str(keep).lower()
+    overrides = [f"experiment={experiment}", f"trainer.epochs={epochs}", "trainer.lbfgs_steps=0",
+                 f"trainer.val_every={10 * epochs}", f"trainer.keep_freed_memory={setting}"]
     env = {**os.environ, "OMP_NUM_THREADS": str(threads), "MKL_NUM_THREADS": str(threads)}
-    started = time.perf_counter()
-    proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - started
-    metrics = json.loads((run_dir / "metrics.json").read_text())
-    if status != 0 or metrics.get("status") != "ok":
-        raise SystemExit(f"allocator benchmark: the run failed: {proc.stderr.read().strip().splitlines()[-1:]}")
-    loss = pd.read_csv(run_dir / "loss_history.csv")["loss"].iloc[-1]
-    return {"keep_freed_memory": keep, "train_time_s": metrics["train_time_s"], "wall_s": round(wall, 2),
-            "user_cpu_s": round(usage.ru_utime, 2), "kernel_cpu_s": round(usage.ru_stime, 2),
-            "minor_page_faults": usage.ru_minflt, "peak_rss_mb": round(usage.ru_maxrss / 1024, 1),
+    run = train_job(f"allocator_{'on' if keep else 'off'}", overrides, gpu=False, env=env)
+    if run["metrics"].get("status") != "ok":
+        raise SystemExit("allocator benchmark: the run failed (see above)")
+    loss = pd.read_csv(RUNS / f"allocator_{'on' if keep else 'off'}" / "loss_history.csv")["loss"].iloc[-1]
+    return {"keep_freed_memory": keep, "train_time_s": run["metrics"]["train_time_s"], "wall_s": round(run["wall_s"], 2),
+            "user_cpu_s": round(run["user_cpu_s"], 2), "kernel_cpu_s": round(run["kernel_cpu_s"], 2),
+            "minor_page_faults": run["minor_page_faults"], "peak_rss_mb": round(run["peak_rss_mb"], 1),
             "final_loss": float(loss)}
 
 

@@ -48,15 +48,16 @@ def machine_label(gpu: bool) -> str:
     return info.get("gpu", "GPU") if gpu else f"{info['cpu']}, {info['torch_threads']} threads"
 
 
-def train_job(name: str, overrides: list[str], gpu: bool) -> dict:
-    """Run train.py in a subprocess; returns metrics, validation history, wall time and peak RSS."""
+def train_job(name: str, overrides: list[str], gpu: bool, env: dict | None = None) -> dict:
+    """Run train.py in a subprocess (environment `env`, default this one's); returns metrics, validation history,
+    wall time, peak RSS, user and kernel CPU time and minor page faults."""
     run_dir = RUNS / name
     args = [sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", "trainer.progress_bar=false",
             f"trainer.accelerator={'gpu' if gpu else 'cpu'}", *overrides]
     print(f"[bench] {name}: {' '.join(overrides)}", flush=True)
     started = time.perf_counter()
     load = os.getloadavg()[0]
-    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - started
     stderr = proc.stderr.read()
@@ -67,7 +68,8 @@ def train_job(name: str, overrides: list[str], gpu: bool) -> dict:
     history_path = run_dir / "validation_history.csv"
     history = pd.read_csv(history_path) if history_path.is_file() else pd.DataFrame()
     return {"name": name, "metrics": metrics, "history": history, "wall_s": wall,
-            "peak_rss_mb": usage.ru_maxrss / 1024, "load_avg_1min": load}
+            "peak_rss_mb": usage.ru_maxrss / 1024, "load_avg_1min": load, "user_cpu_s": usage.ru_utime,
+            "kernel_cpu_s": usage.ru_stime, "minor_page_faults": usage.ru_minflt}
 
 
 def time_to(history: pd.DataFrame, bars: dict[str, float], factor: float = 1.0) -> float:
