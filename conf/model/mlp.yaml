@@ -37,3 +37,11 @@ reach_width: 0.005   # m
 # its own weights (and Adam statistics) for the late deposit (models/time_split.py). 0: one network (the paper)
 split_time: 0.0
 split_width: 0.05
+# eulerian: the network maps (x, y, t) to (h, u, v) (the paper) | lagrangian (2D): it maps a column's label X and t to
+# its position Phi(X, t); h = h0 / det(grad Phi) conserves mass exactly and the loss is the momentum balance per unit
+# mass (models/flow_map.py, physics/lagrangian2d.py; goes with data.collocation_region=labels, no deposit data)
+frame: eulerian
+# lagrangian piles: a fifth input tanh((R0^2 - r^2) / (2 R0 w)) that resolves the smoothed rim's labels
+rim_feature: true
+# lagrangian: h = h0 / max(J, floor), and (floor - J)_+ / floor penalised (a fold, J <= 0, has no meaning)
+jacobian_floor: 0.05

@@ -47,8 +47,15 @@ class ModelConfig:
     output_init: str = "xavier"
     split_time: float = 0.0
     split_width: float = 0.05
+    frame: str = "eulerian"
+    rim_feature: bool = True
+    jacobian_floor: float = 0.05
 
     def __post_init__(self):
+        _require(self.frame in ("eulerian", "lagrangian"), f"model.frame={self.frame!r}: expected eulerian|lagrangian")
+        _require(isinstance(self.rim_feature, bool), f"model.rim_feature={self.rim_feature!r} must be true or false")
+        _number("model", "jacobian_floor", self.jacobian_floor)
+        _require(0 < self.jacobian_floor < 1, f"model.jacobian_floor={self.jacobian_floor} must be in (0, 1)")
         _require(self.output_init in ("xavier", "zero"), f"model.output_init={self.output_init!r}: expected xavier|zero")
         _require(isinstance(self.dry_beyond_reach, bool), f"model.dry_beyond_reach={self.dry_beyond_reach!r} must be true or false")
         for k in ("reach_margin", "reach_width"):
@@ -105,8 +112,8 @@ class DataConfig:
             _number("data", k, getattr(self, k))
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.residual_k > 0 or self.residual_c > 0, "data.residual_k and data.residual_c cannot both be 0")
-        _require(self.collocation_region in ("domain", "envelope", "kinematic"),
-                 f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic")
+        _require(self.collocation_region in ("domain", "envelope", "kinematic", "labels"),
+                 f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic|labels")
         for k in ("envelope_fraction", "ic_focus_fraction"):
             _number("data", k, getattr(self, k))
             _require(0 <= getattr(self, k) <= 1, f"data.{k}={getattr(self, k)} must be in [0, 1]")
@@ -291,6 +298,23 @@ def _build(schema, section: str, node: dict):
     return schema(**node)
 
 
+def _lagrangian_consistent(c: dict) -> None:
+    """model.frame=lagrangian (models/flow_map.py) and the keys it cannot honour."""
+    lagrangian = c["model"].get("frame", "eulerian") == "lagrangian"
+    labels = c["data"].get("collocation_region") == "labels"
+    _require(lagrangian == labels, "data.collocation_region=labels goes with model.frame=lagrangian (and only with it)")
+    if not lagrangian:
+        return
+    kind = c["case"].get("kind")
+    _require(kind in ("pile2d", "strip2d"), f"model.frame=lagrangian needs a 2D scene, got case.kind={kind!r}")
+    _require(float(c["loss"]["w_data"]) == 0,
+             "model.frame=lagrangian has no Eulerian depth to fit deposit data to: set loss.w_data=0")
+    _require(c["physics"].get("friction_law", "regularized") == "regularized",
+             "model.frame=lagrangian implements physics.friction_law=regularized only")
+    _require(kind != "pile2d" or float(c["model"].get("hard_ic_edge_width", 0.0)) > 0,
+             "model.frame=lagrangian on a pile needs model.hard_ic_edge_width > 0 (the sharp wall has no pressure gradient)")
+
+
 def validate(cfg) -> None:
     """Raise ConfigError for the first invalid value of a composed config (an OmegaConf DictConfig or dict)."""
     from omegaconf import OmegaConf
@@ -319,6 +343,7 @@ def validate(cfg) -> None:
             _number("reference", k, value)
         _require(c["reference"]["dx"] > 0, f"reference.dx={c['reference']['dx']} must be > 0")
         _require(0 < c["reference"]["cfl"] <= 1, f"reference.cfl={c['reference']['cfl']} must be in (0, 1]")
+    _lagrangian_consistent(c)
     _number("", "seed", c.get("seed"), int)
     ev = c.get("evaluation", {})
     for k in ("nx", "nt"):

@@ -33,6 +33,7 @@ from .evaluation import evaluate2d, figures2d
 from .evaluation.evaluate1d import Evaluator1D, Grid1D, error_metrics, predict_fields
 from .evaluation.evaluate2d import Evaluator2D
 from .reference.api import load_or_compute
+from .models.flow_map import LabelRegion
 from .models.pinn_module import NonFiniteLossError, PINNModule
 from .provenance import provenance
 from .scenes import build_scene
@@ -118,6 +119,7 @@ def load_init_weights(module: PINNModule, path: str) -> None:
 def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_epoch: int = 1000) -> PointsDataModule:
     """The run's point sampler, as configured (collocation region, time distribution, volume quadrature)."""
     outputs = getattr(scene, "outputs", ("h", "u", "v"))
+    lagrangian = cfg.model.get("frame", "eulerian") == "lagrangian"  # labels only: no IC, BC or volume points
     datamodule = PointsDataModule(
         scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
         resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
@@ -126,9 +128,11 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
         steps_per_epoch=steps_per_epoch,
         n_ic_needed=float(cfg.loss.w_ic) > 0 and not cfg.model.get("hard_ic", False),  # hard IC: no IC points
         # the 1D BC constrains h only, so a scene without an h output has no BC term
-        n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs, observations=observations,
+        n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs and not lagrangian, observations=observations,
     )
-    if scene.dimension == 2 and cfg.data.collocation_region != "domain":
+    if lagrangian:
+        datamodule.labels = LabelRegion(scene, float(cfg.model.hard_ic_edge_width) if scene.kind == "pile2d" else 0.0)
+    elif scene.dimension == 2 and cfg.data.collocation_region != "domain":
         margin = float(cfg.data.envelope_margin_m)
         datamodule.envelope = (SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold, margin)
                                if cfg.data.collocation_region == "envelope" else SpaceTimeEnvelope.kinematic(scene, margin))
@@ -138,7 +142,7 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
     datamodule.residual_pool = int(cfg.data.get("residual_pool", 0))
     datamodule.residual_k = float(cfg.data.get("residual_k", 1.0))
     datamodule.residual_c = float(cfg.data.get("residual_c", 1.0))
-    if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0:
+    if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0 and not lagrangian:
         datamodule.volume_times = int(cfg.data.volume_times)
         datamodule.volume_grid = tuple(int(n) for n in cfg.data.volume_grid)
     return datamodule

@@ -79,6 +79,8 @@ class PointsDataModule(L.LightningDataModule):
         self.residual_k = 1.0
         self.residual_c = 1.0
         self.residual_fn = None
+        # model.frame=lagrangian: collocation over the initial mass's labels (a flow_map.LabelRegion), not the domain
+        self.labels = None
 
     # -- sampling -------------------------------------------------------------------------------------------
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
@@ -137,6 +139,8 @@ class PointsDataModule(L.LightningDataModule):
     def sample_collocation(self, n: int | None = None) -> torch.Tensor:
         """n collocation points (default n_collocation): a share envelope_fraction inside the envelope."""
         n = self.n_collocation if n is None else n
+        if self.labels is not None:
+            return torch.stack([*self.labels.sample(n, self._uniform), self._times(n)], dim=1)
         n_inside = int(round(self.envelope_fraction * n))
         spread = torch.stack([*self._space(n - n_inside), self._times(n - n_inside)], dim=1)
         if not n_inside:

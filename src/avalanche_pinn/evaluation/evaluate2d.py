@@ -10,6 +10,8 @@ from . import metrics
 
 def predict_on_grid(net, x: np.ndarray, y: np.ndarray, t: np.ndarray, chunk: int = 65536) -> dict[str, np.ndarray]:
     """h, u, v of shape (nt, nx, ny) at the grid's cell centres and times."""
+    if hasattr(net, "fields_on_grid"):  # a Lagrangian flow map deposits its columns' volume on the grid
+        return net.fields_on_grid(x, y, t)
     param = next(net.parameters())
     xx, yy = np.meshgrid(x, y, indexing="ij")
     space = np.stack([xx.ravel(), yy.ravel()], axis=1)

@@ -18,6 +18,7 @@ from ..physics.sh2d import Constants2D
 from . import derivatives
 from .causal import causal_loss
 from .constraints import HardInitialCondition, KinematicDryMask
+from .flow_map import FlowMapNetwork
 from .time_split import TimeSplitNetwork
 from .mlp import MLP
 
@@ -37,6 +38,9 @@ class PINNModule(L.LightningModule):
         if model_cfg.get("output_scaling", "none") == "scene" and scene.dimension == 2:
             velocity = math.sqrt(scene.g_z * scene.H0)  # gravity-wave speed of the initial mass
             scale = [scene.H0 if name == "h" else velocity for name in outputs]
+        # model.frame=lagrangian: the network is the flow map of the initial mass (models/flow_map.py); its only loss
+        # is the momentum balance per unit mass along the columns' paths (mass is conserved by construction)
+        self.lagrangian = str(model_cfg.get("frame", "eulerian")) == "lagrangian"
         self.net = MLP(scene.lower, scene.upper, outputs, int(model_cfg["width"]), int(model_cfg["depth"]),
                        str(model_cfg.get("h_transform", "none")), output_scale=scale,
                        h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
@@ -48,9 +52,15 @@ class PINNModule(L.LightningModule):
         if bool(model_cfg.get("dry_beyond_reach", False)) and scene.dimension == 2:
             self.net = KinematicDryMask(self.net, scene, float(model_cfg.get("reach_margin", 0.02)),
                                         float(model_cfg.get("reach_width", 0.005)))
-        self.hard_ic = bool(model_cfg.get("hard_ic", False))
+        self.hard_ic = bool(model_cfg.get("hard_ic", False)) or self.lagrangian  # the flow map starts at rest exactly
         edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if (self.hard_ic and scene.dimension == 2) else 0.0
-        if self.hard_ic:
+        if self.lagrangian:
+            self.net = FlowMapNetwork(scene, int(model_cfg["width"]), int(model_cfg["depth"]),
+                                      float(model_cfg["hard_ic_time"]), float(model_cfg.get("time_warp", 0.0)), edge,
+                                      bool(model_cfg.get("rim_feature", True)), str(model_cfg.get("output_init", "zero")),
+                                      float(model_cfg.get("jacobian_floor", 0.05)))
+            self._warped_time = lambda t: t
+        elif self.hard_ic:
             self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge,
                                             float(model_cfg.get("hard_ic_depth_power", 1.0)))
         # the volume the PDE conserves: that of the initial depth the network starts from
@@ -101,11 +111,15 @@ class PINNModule(L.LightningModule):
 
     # -- loss -----------------------------------------------------------------------------------------------
     def active_terms(self, points) -> list[str]:
+        if self.lagrangian:  # IC exact, no boundary, volume conserved, no Eulerian depth to fit data to
+            return ["pde"] if self.weights["pde"] > 0 else []
         present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None, "data": points.data is not None,
                    "volume": points.volume is not None}
         return [k for k, w in self.weights.items() if w > 0 and present[k]]
 
     def residuals(self, coords: torch.Tensor) -> dict[str, torch.Tensor]:
+        if self.lagrangian:
+            return self.net.residuals(coords, self.constants)
         if self.scene.dimension == 1:
             prescribed = None
             if self.scene.prescribed_field is not None and self.strategy != "per_flux":

@@ -1,0 +1,196 @@
+"""The Lagrangian PINN: a network for the flow map x = Phi(X, t) of a 2D scene (model.frame=lagrangian).
+
+    Phi(X, t) = X + L b(t) N(X, Y, T(t)[, rim(X)]),     b(t) = 1 - exp(-(t / t_s)^2)
+
+so Phi(X, 0) = X and Phi_t(X, 0) = 0 (the pile released at rest) exactly; L = max(H0, R0) makes N O(1); T is the
+logarithmic time warp of the Eulerian network (model.time_warp). Labels X cover the initial mass only (a pile's
+disc r <= R0 + 3 w with the rim smoothed over w, a strip's ridge), so every training point carries material.
+physics/lagrangian2d.py has the residuals.
+
+Eulerian fields for the metrics (fields_on_grid): a fine lattice of labels, each carrying the volume h0(X) dA, is
+mapped to Phi(X, t) and deposited on the grid by cloud-in-cell weights (and h U likewise): the volume on the grid is
+the initial volume exactly, less any that left the domain.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch import nn
+
+from ..physics.lagrangian2d import flow_map_residuals
+from .jet import PAIRS_3D, Jet, function_of, mlp_jet, variable
+
+LABEL_MARGIN = 3.0  # the label disc reaches R0 + 3 w: beyond it h0 < H0 e^-6 / 2
+
+
+class LabelRegion:
+    """Where the initial mass is, in label space: a pile's disc r <= R0 + 3 w (w its rim's width), a strip's ridge
+    |x - x_c| <= R0 across the whole width."""
+
+    def __init__(self, scene, edge_width: float) -> None:
+        self.scene = scene
+        if scene.kind == "pile2d":
+            self.radius = scene.R0 + LABEL_MARGIN * edge_width
+            self.lower = (scene.x_c - self.radius, scene.y_c - self.radius)
+            self.upper = (scene.x_c + self.radius, scene.y_c + self.radius)
+        else:
+            self.radius = scene.R0
+            self.lower = (scene.x_c - scene.R0, scene.y_min)
+            self.upper = (scene.x_c + scene.R0, scene.y_max)
+
+    def sample(self, n: int, uniform) -> list[torch.Tensor]:
+        """n labels uniform over the region; uniform(n, lo, hi) draws from the caller's generator."""
+        sc = self.scene
+        if sc.kind == "pile2d":
+            radius = self.radius * uniform(n, 0.0, 1.0).sqrt()
+            angle = uniform(n, 0.0, 2.0 * math.pi)
+            return [sc.x_c + radius * torch.cos(angle), sc.y_c + radius * torch.sin(angle)]
+        return [uniform(n, self.lower[0], self.upper[0]), uniform(n, self.lower[1], self.upper[1])]
+
+    def lattice(self, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+        """Cell centres of a square lattice of the given spacing over the region."""
+        xs = np.arange(self.lower[0] + spacing / 2, self.upper[0], spacing)
+        ys = np.arange(self.lower[1] + spacing / 2, self.upper[1], spacing)
+        xx, yy = np.meshgrid(xs, ys, indexing="ij")
+        xx, yy = xx.ravel(), yy.ravel()
+        if self.scene.kind == "pile2d":
+            keep = (xx - self.scene.x_c) ** 2 + (yy - self.scene.y_c) ** 2 <= self.radius**2
+            xx, yy = xx[keep], yy[keep]
+        return xx, yy
+
+
+class FlowMapNetwork(nn.Module):
+    def __init__(self, scene, width: int, depth: int, time_scale: float, time_warp: float, edge_width: float,
+                 rim_feature: bool = True, output_init: str = "zero", jacobian_floor: float = 0.05) -> None:
+        super().__init__()
+        if scene.dimension != 2:
+            raise ValueError("model.frame=lagrangian is for 2D scenes")
+        self.scene = scene
+        self.outputs = ["x", "y"]  # the position of the column
+        self.time_scale = float(time_scale)
+        self.time_warp = float(time_warp)
+        self.edge_width = float(edge_width) if scene.kind == "pile2d" else 0.0
+        self.rim_feature = bool(rim_feature) and scene.kind == "pile2d" and self.edge_width > 0
+        self.jacobian_floor = float(jacobian_floor)
+        self.length = max(scene.H0, scene.R0)
+        self.labels = LabelRegion(scene, self.edge_width)
+        sizes = [3 + int(self.rim_feature)] + [int(width)] * int(depth) + [2]
+        self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
+        for layer in self.layers:
+            nn.init.xavier_uniform_(layer.weight)
+            nn.init.zeros_(layer.bias)
+        if output_init == "zero":  # start at rest (Phi = X) whatever the seed
+            nn.init.zeros_(self.layers[-1].weight)
+
+    def initial_depth(self, X: torch.Tensor, Y: torch.Tensor):
+        """h0 at the labels and its gradient (no parameters involved)."""
+        with torch.enable_grad():
+            X, Y = X.detach().requires_grad_(True), Y.detach().requires_grad_(True)
+            h0 = self.scene.initial_depth(X, Y, edge_width=self.edge_width).to(X.dtype)
+            h0_X, h0_Y = torch.autograd.grad(h0.sum(), (X, Y), allow_unused=True)
+        zero = torch.zeros_like(X)
+        return h0.detach(), (zero if h0_X is None else h0_X), (zero if h0_Y is None else h0_Y)
+
+    # -- the map and its derivatives ------------------------------------------------------------------------
+    def _jet(self, coords: torch.Tensor, directions: tuple[int, ...], pairs: tuple) -> Jet:
+        """The jet of Phi at coords (N, 3) = (X, Y, t), differentiated along the inputs `directions` (indices into
+        (X, Y, t)); pairs index into `directions`."""
+        n_dir = len(directions)
+        where = {axis: k for k, axis in enumerate(directions)}
+        X, Y, t = coords[:, 0], coords[:, 1], coords[:, 2]
+        lo, hi = self.labels.lower, self.labels.upper
+        inputs = [variable(X, where.get(0, -1), n_dir, pairs).shift(-(lo[0] + hi[0]) / 2).scale(2 / (hi[0] - lo[0])),
+                  variable(Y, where.get(1, -1), n_dir, pairs).shift(-(lo[1] + hi[1]) / 2).scale(2 / (hi[1] - lo[1]))]
+        t_max = self.scene.t_max
+        if self.time_warp > 0:  # T = t_max log(1 + t / t_c) / log(1 + t_max / t_c)
+            norm = t_max / math.log1p(t_max / self.time_warp)
+            rate = norm / (self.time_warp + t)
+            warped = function_of(norm * torch.log1p(t / self.time_warp), rate, -rate / (self.time_warp + t),
+                                 where.get(2, -1), n_dir, pairs)
+        else:
+            warped = variable(t, where.get(2, -1), n_dir, pairs)
+        inputs.append(warped.shift(-t_max / 2).scale(2 / t_max))
+        if self.rim_feature:  # tanh((R0^2 - r^2) / (2 R0 w)) ~ tanh((R0 - r) / w): resolves the rim, smooth at r = 0
+            sc = self.scene
+            dx = variable(X, where.get(0, -1), n_dir, pairs).shift(-sc.x_c)
+            dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
+            scale = 1.0 / (2.0 * sc.R0 * self.edge_width)
+            inputs.append((dx * dx + dy * dy).scale(-scale).shift(sc.R0**2 * scale).tanh())
+        out = mlp_jet(self.layers, Jet.cat(inputs))
+        # b(t) = 1 - exp(-q), q = (t / t_s)^2
+        q = (t / self.time_scale) ** 2
+        decay = torch.exp(-q)
+        b1 = decay * 2.0 * t / self.time_scale**2
+        b2 = decay * (2.0 / self.time_scale**2 - (2.0 * t / self.time_scale**2) ** 2)
+        blend = function_of(1.0 - decay, b1, b2, where.get(2, -1), n_dir, pairs)
+        identity = Jet.cat([variable(X, where.get(0, -1), n_dir, pairs), variable(Y, where.get(1, -1), n_dir, pairs)])
+        return identity + (blend * out).scale(self.length)
+
+    def forward(self, coords: torch.Tensor) -> torch.Tensor:
+        """Positions Phi (N, 2) of the labels coords[:, :2] at times coords[:, 2]."""
+        return self._jet(coords, (), ()).value
+
+    def positions_and_velocities(self, coords: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        jet = self._jet(coords, (2,), ())
+        return jet.value, jet.d[0]
+
+    def residuals(self, coords: torch.Tensor, constants) -> dict[str, torch.Tensor]:
+        jet = self._jet(coords, (0, 1, 2), PAIRS_3D)
+        h0, h0_X, h0_Y = self.initial_depth(coords[:, 0], coords[:, 1])
+        return flow_map_residuals(jet.d, jet.dd, h0, h0_X, h0_Y, constants, self.jacobian_floor)
+
+    def n_parameters(self) -> int:
+        return sum(p.numel() for p in self.parameters() if p.requires_grad)
+
+    # -- Eulerian fields ------------------------------------------------------------------------------------
+    def fields_on_grid(self, x: np.ndarray, y: np.ndarray, t: np.ndarray, spacing: float | None = None,
+                       chunk: int = 65536) -> dict[str, np.ndarray]:
+        """h, u, v (nt, nx, ny) on the grid of cell centres x, y: labels of volume h0 dA deposited by cloud-in-cell
+        weights at their positions (u, v = deposited h U / h). `spacing`: the label lattice's (default a 20th of
+        the grid's cell, so that columns stretched up to ~400-fold, h <= h0 / 400, still land one per cell)."""
+        param = next(self.parameters())
+        dx, dy = float(x[1] - x[0]), float(y[1] - y[0])
+        spacing = min(dx, dy) / 20.0 if spacing is None else float(spacing)
+        X, Y = self.labels.lattice(spacing)
+        labels = torch.as_tensor(np.stack([X, Y], 1), dtype=param.dtype, device=param.device)
+        h0, _, _ = self.initial_depth(labels[:, 0], labels[:, 1])
+        volume = h0 * spacing**2
+        nx, ny = len(x), len(y)
+        shape = (len(t), nx, ny)
+        h = np.zeros(shape)
+        hu = np.zeros(shape)
+        hv = np.zeros(shape)
+        with torch.no_grad():
+            for k, time in enumerate(t):
+                sums = torch.zeros(3, nx * ny, dtype=torch.float64, device=param.device)
+                for start in range(0, len(labels), chunk):
+                    part = labels[start : start + chunk]
+                    coords = torch.cat([part, torch.full_like(part[:, :1], float(time))], 1)
+                    pos, vel = self.positions_and_velocities(coords)
+                    vol = volume[start : start + chunk].double()
+                    weights = torch.stack([vol, vol * vel[:, 0].double(), vol * vel[:, 1].double()])
+                    _cloud_in_cell(sums, pos.double(), weights, float(x[0]), float(y[0]), dx, dy, nx, ny)
+                sums = (sums / (dx * dy)).reshape(3, nx, ny).cpu().numpy()
+                h[k], hu[k], hv[k] = sums
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = np.where(h > 1e-12, hu / h, 0.0)
+            v = np.where(h > 1e-12, hv / h, 0.0)
+        return {"h": h, "u": u, "v": v}
+
+
+def _cloud_in_cell(sums: torch.Tensor, pos: torch.Tensor, weights: torch.Tensor, x0: float, y0: float, dx: float,
+                   dy: float, nx: int, ny: int) -> None:
+    """Add weights (k, M) of particles at pos (M, 2) to sums (k, nx * ny) by bilinear (cloud-in-cell) weights on a grid
+    of cell centres starting at (x0, y0); weight falling beyond the outer cell centres is dropped."""
+    fx = (pos[:, 0] - x0) / dx
+    fy = (pos[:, 1] - y0) / dy
+    i0, j0 = torch.floor(fx), torch.floor(fy)
+    ax, ay = fx - i0, fy - j0
+    i0, j0 = i0.long(), j0.long()
+    for di, wx in ((0, 1.0 - ax), (1, ax)):
+        for dj, wy in ((0, 1.0 - ay), (1, ay)):
+            i, j = i0 + di, j0 + dj
+            ok = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+            sums.index_add_(1, (i * ny + j)[ok], weights[:, ok] * (wx * wy)[ok])

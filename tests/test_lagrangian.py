@@ -1,0 +1,204 @@
+"""The Lagrangian frame (model.frame=lagrangian): jets, the flow-map residual against sh2d's Eulerian one, the
+deposit of columns on a grid, config rules and a tiny run."""
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from avalanche_pinn.config import ConfigError, validate
+from avalanche_pinn.models.flow_map import FlowMapNetwork, LabelRegion
+from avalanche_pinn.models.jet import PAIRS_3D
+from avalanche_pinn.physics import sh2d
+from avalanche_pinn.physics.lagrangian2d import flow_map_residuals
+from avalanche_pinn.scenes import build_scene
+from conftest import compose
+
+
+def _c4():
+    return build_scene(compose(["case=c4"]).case)
+
+
+def test_flow_map_jet_matches_autograd_first_and_second_derivatives():
+    torch.manual_seed(0)
+    net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init="xavier").double()
+    gen = torch.Generator().manual_seed(1)
+    X, Y = net.labels.sample(6, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
+    t = 0.001 + 0.2 * torch.rand(6, generator=gen, dtype=torch.float64)
+    coords = torch.stack([X, Y, t], 1)
+    jet = net._jet(coords, (0, 1, 2), PAIRS_3D)
+    for n in range(len(coords)):
+        point = coords[n].clone()
+        jac = torch.autograd.functional.jacobian(lambda p: net(p[None])[0], point)  # (2, 3)
+        hess = torch.stack([torch.autograd.functional.hessian(lambda p: net(p[None])[0, k], point) for k in range(2)])
+        assert torch.allclose(jet.d[:, n, :].T, jac, rtol=1e-10, atol=1e-12)
+        for k, (i, j) in enumerate(PAIRS_3D):
+            assert torch.allclose(jet.dd[k, n, :], hess[:, i, j], rtol=1e-9, atol=1e-9)
+    # released at rest: Phi(X, 0) = X and Phi_t(X, 0) = 0
+    at_rest = coords.clone()
+    at_rest[:, 2] = 0.0
+    jet0 = net._jet(at_rest, (2,), ())
+    assert torch.allclose(jet0.value, at_rest[:, :2]) and torch.allclose(jet0.d[0], torch.zeros_like(jet0.d[0]))
+
+
+def _map(X, Y, t):
+    """A nonlinear flow map with a closed-form-by-Newton inverse: x = X + a(t) Y^2, y = Y + b(t) Y^3 + c(t) X."""
+    a, b, c = 0.8 * t**2, 30.0 * t**2, 0.3 * t**2
+    return X + a * Y**2, Y + b * Y**3 + c * X
+
+
+def _inverse(x, y, t, iterations=40):
+    a, b, c = 0.8 * t**2, 30.0 * t**2, 0.3 * t**2
+    Y = y.clone()
+    for _ in range(iterations):  # y = Y + b Y^3 + c (x - a Y^2)
+        f = Y + b * Y**3 + c * (x - a * Y**2) - y
+        Y = Y - f / (1 + 3 * b * Y**2 - 2 * a * c * Y)
+    return x - a * Y**2, Y
+
+
+def test_flow_map_residual_is_the_eulerian_momentum_residual_per_unit_mass():
+    """h = h0 / J and U = Phi_t of a known nonlinear map, written as Eulerian fields (by inverting the map) and put
+    through sh2d's residuals: R_x / (h g), R_y / (h g) equal the Lagrangian residual, and R_mass = 0."""
+    scene = _c4()
+    consts = sh2d.Constants2D.from_scene(scene, velocity_smoothing=1e-3, shear_smoothing=1e-2)
+    g = math.sqrt(consts.g_x**2 + consts.g_z**2)
+    gen = torch.Generator().manual_seed(3)
+    n = 12
+    X = 0.06 * (2 * torch.rand(n, generator=gen, dtype=torch.float64) - 1)
+    Y = 0.06 * (2 * torch.rand(n, generator=gen, dtype=torch.float64) - 1)
+    t = 0.05 + 0.3 * torch.rand(n, generator=gen, dtype=torch.float64)
+
+    def h0(X, Y):
+        return scene.initial_depth(X, Y, edge_width=0.02)
+
+    # Lagrangian side: derivatives of the map by autograd
+    phi_d = torch.zeros(3, n, 2, dtype=torch.float64)
+    phi_dd = torch.zeros(6, n, 2, dtype=torch.float64)
+    h0_v, h0_X, h0_Y = torch.zeros(n, dtype=torch.float64), torch.zeros(n, dtype=torch.float64), torch.zeros(n, dtype=torch.float64)
+    for m in range(n):
+        p = torch.stack([X[m], Y[m], t[m]])
+        phi = lambda q: torch.stack(_map(q[0], q[1], q[2]))
+        phi_d[:, m, :] = torch.autograd.functional.jacobian(phi, p).T
+        hess = torch.stack([torch.autograd.functional.hessian(lambda q: phi(q)[k], p) for k in range(2)])
+        for k, (i, j) in enumerate(PAIRS_3D):
+            phi_dd[k, m, :] = hess[:, i, j]
+        h0_v[m] = h0(X[m], Y[m])
+        grad = torch.autograd.functional.jacobian(lambda q: h0(q[0], q[1]), p[:2])
+        h0_X[m], h0_Y[m] = grad[0], grad[1]
+    lag = flow_map_residuals(phi_d, phi_dd, h0_v, h0_X, h0_Y, consts)
+
+    # Eulerian side: fields at x = Phi(X, t) through the inverse map
+    x, y = _map(X, Y, t)
+    x, y, tt = (v.detach().clone().requires_grad_(True) for v in (x, y, t))
+    Xi, Yi = _inverse(x, y, tt)
+    Xr, Yr, tr = Xi, Yi, tt
+
+    def velocity(Xq, Yq, tq):
+        a_t, b_t, c_t = 1.6 * tq, 60.0 * tq, 0.6 * tq
+        return a_t * Yq**2, b_t * Yq**3 + c_t * Xq
+
+    jac = 1.0 * (1 + 3 * 30.0 * tr**2 * Yr**2) - (2 * 0.8 * tr**2 * Yr) * (0.3 * tr**2)
+    h = h0(Xr, Yr) / jac
+    u, v = velocity(Xr, Yr, tr)
+    grads = {}
+    for name, field in (("h", h), ("u", u), ("v", v)):
+        gx, gy, gt = torch.autograd.grad(field.sum(), (x, y, tt), create_graph=True)
+        grads[name] = (gx, gy, gt)
+    fields = sh2d.Fields2D(h=h, u=u, v=v, h_x=grads["h"][0], h_y=grads["h"][1], h_t=grads["h"][2],
+                           u_x=grads["u"][0], u_y=grads["u"][1], u_t=grads["u"][2],
+                           v_x=grads["v"][0], v_y=grads["v"][1], v_t=grads["v"][2])
+    eul = sh2d.residuals(fields, consts)
+    assert torch.allclose(eul["mass"], torch.zeros(n, dtype=torch.float64), atol=1e-9)
+    assert torch.allclose(eul["x_momentum"] / (h * g), lag["x_momentum"], rtol=1e-7, atol=1e-9)
+    assert torch.allclose(eul["y_momentum"] / (h * g), lag["y_momentum"], rtol=1e-7, atol=1e-9)
+    assert float(lag["x_momentum"].abs().max()) > 1e-2  # not a trivially zero comparison
+    assert torch.all(lag["fold"] == 0)
+
+
+def test_fold_is_penalised_and_depth_stays_finite():
+    scene = _c4()
+    consts = sh2d.Constants2D.from_scene(scene)
+    phi_d = torch.zeros(3, 2, 2, dtype=torch.float64)
+    phi_d[0, :, 0] = torch.tensor([1.0, -0.5])  # the second column is folded over (J = -0.5)
+    phi_d[1, :, 1] = 1.0
+    phi_dd = torch.zeros(6, 2, 2, dtype=torch.float64)
+    one = torch.ones(2, dtype=torch.float64)
+    out = flow_map_residuals(phi_d, phi_dd, 0.1 * one, 0 * one, 0 * one, consts, jacobian_floor=0.05)
+    assert out["fold"][0] == 0 and out["fold"][1] == pytest.approx((0.05 + 0.5) / 0.05)
+    assert torch.isfinite(out["x_momentum"]).all()
+
+
+def test_identity_map_deposits_the_initial_pile_on_the_grid_and_a_translation_moves_it():
+    scene = _c4()
+    net = FlowMapNetwork(scene, 8, 2, 0.005, 0.01, 0.005).double()  # zero last layer: Phi = X at all times
+    x = np.arange(-0.1, 0.1, 0.005) + 0.0025
+    y = np.arange(-0.1, 0.1, 0.005) + 0.0025
+    fields = net.fields_on_grid(x, y, np.array([0.0, 0.5]))
+    cell = 0.005**2
+    volume = fields["h"].sum(axis=(1, 2)) * cell
+    lattice_volume = float(net.initial_depth(*[torch.as_tensor(a) for a in net.labels.lattice(0.005 / 20)])[0].sum()) * (0.005 / 20) ** 2
+    assert volume == pytest.approx([lattice_volume] * 2, rel=1e-9)  # every label's volume lands on the grid
+    assert lattice_volume == pytest.approx(scene.initial_volume(0.005), rel=2e-3)
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    h0 = scene.initial_depth(xx, yy, edge_width=0.005)
+    # cloud-in-cell spreads each label over two cells (a tent filter): ~ the field, smoothed over the 5 mm rim
+    assert np.abs(fields["h"][0] - h0).max() < 0.05 * scene.H0
+    assert np.abs(fields["h"][0] - h0).mean() < 0.005 * scene.H0
+    assert np.all(fields["u"] == 0) and np.all(fields["v"] == 0)
+    with torch.no_grad():  # a uniform translation by (2 cm) t: output bias of N_x
+        net.layers[-1].bias[0] = 0.02 / net.length
+    moved = net.fields_on_grid(x, y, np.array([1.0]))
+    centroid = (moved["h"][0] * xx).sum() / moved["h"][0].sum()
+    assert centroid == pytest.approx(0.02 * (1 - math.exp(-(1.0 / 0.005) ** 2)), abs=1e-4)
+
+
+def test_label_region_covers_the_pile_and_its_rim_and_samples_inside_it():
+    scene = _c4()
+    region = LabelRegion(scene, 0.005)
+    assert region.radius == pytest.approx(scene.R0 + 0.015)
+    gen = torch.Generator().manual_seed(0)
+    X, Y = region.sample(2000, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen))
+    r = torch.sqrt((X - scene.x_c) ** 2 + (Y - scene.y_c) ** 2)
+    assert float(r.max()) <= region.radius + 1e-6
+    # uniform in area: about a quarter of the points inside half the radius
+    assert 0.2 < float((r < region.radius / 2).float().mean()) < 0.3
+
+
+@pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4", "pseudo2d_15", "pseudo2d_20", "pseudo2d_30"])
+def test_lagrangian_preset_composes_on_every_2d_scene(case):
+    cfg = compose(["experiment=lagrangian", f"case={case}"])
+    validate(cfg)
+    assert cfg.model.frame == "lagrangian" and cfg.data.collocation_region == "labels" and cfg.loss.w_data == 0
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["loss.w_data=50"], "w_data=0"),
+    (["data.collocation_region=kinematic"], "collocation_region=labels"),
+    (["physics.friction_law=projection"], "regularized"),
+    (["model.hard_ic_edge_width=0"], "hard_ic_edge_width"),
+    (["model.jacobian_floor=0"], "jacobian_floor"),
+    (["model.frame=lagrange"], "frame"),
+])
+def test_lagrangian_config_rejects_what_it_cannot_honour(overrides, message):
+    with pytest.raises(ConfigError, match=message):
+        validate(compose(["experiment=lagrangian", *overrides]))
+    with pytest.raises(ConfigError, match="collocation_region=labels"):
+        validate(compose(["experiment=data_free", "data.collocation_region=labels"]))
+
+
+def test_tiny_lagrangian_run_conserves_volume_and_writes_every_output(tmp_path):
+    from avalanche_pinn.pipeline import train
+
+    cfg = compose(["experiment=lagrangian", "trainer.epochs=6", "data.n_collocation=128", "model.width=8",
+                   "model.depth=2", "trainer.val_every=3", "trainer.ckpt_every=3", "trainer.log_every=2",
+                   "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=5",
+                   "reference.progress=false"])
+    metrics = train(cfg, tmp_path)
+    assert metrics["status"] == "ok" and metrics["epochs"] == 6
+    # the volume on the grid is the smoothed pile's at every snapshot, to the lattice's quadrature
+    v_smoothed = cfg.case.H0_m * math.pi * (cfg.case.R0_m**2 + math.pi**2 * 0.005**2 / 12) / (math.pi * cfg.case.R0_m**2 * cfg.case.H0_m)
+    assert metrics["volume_ratio_min"] == pytest.approx(v_smoothed, rel=5e-3)
+    assert metrics["volume_ratio_max"] == pytest.approx(v_smoothed, rel=5e-3)
+    assert set(k for k in metrics if k.startswith("holdout_loss_")) == {"holdout_loss_pde"}
+    fields = np.load(tmp_path / "fields.npz")
+    assert fields["h"].shape[1:] == (60, 40) and (fields["h"] >= 0).all() and np.isfinite(fields["u"]).all()
