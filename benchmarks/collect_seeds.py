@@ -89,6 +89,16 @@ RUNS = {
     "data_free (the preset, session 9 rerun; seed 0)": seeds("s9_base", 0),
     "data_free loss.late_weight=300 (seed 0)": seeds("s9_lw300", 0),
     "data_free model.split_time=0.3 (seeds 0, 1)": seeds("s9_split30", 0, 1),
+    # session 10: the Lagrangian frame, `python train.py experiment=lagrangian seed=S <overrides>
+    # hydra.run.dir=outputs/s10_<name>/seedS` (its residual_* columns are the flow map's, per unit mass in g^2, not
+    # the Eulerian ones of the rows above). Before the preset took them: 4,000 points, flow-map blend 5 ms, no release term
+    "lagrangian data.n_collocation=4000 model.hard_ic_time=0.005 (seed 0, 2 threads)": seeds("s10_lag4k", 0),
+    "lagrangian data.n_collocation=4000 model.hard_ic_time=0.05 (seed 0)": seeds("s10_ts50", 0),
+    "lagrangian data.n_collocation=4000 model.hard_ic_time=0.02 (seed 0)": seeds("s10_ts20", 0),
+    "lagrangian data.n_collocation=4000 model.hard_ic_time=0.02 model.release_time=0.005 (= the preset)":
+        seeds("s10_rel5", 0, 1, 2),
+    "lagrangian (preset) data.time_distribution=log_mixed (seed 0)": seeds("s10_rel5lm", 0),
+    "lagrangian (preset) loss.late_weight=10 (seed 0)": seeds("s10_rel5lw10", 0),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "volume_ratio_final",
         "area_excess_pct", "mean_speed_peak_m_s")
@@ -110,7 +120,8 @@ def diagnostics(run: str) -> dict[str, float]:
     out["final_wet_speed_m_s"] = float((h[wet] * speed[wet]).sum() / h[wet].sum())
     out.update(sheet_diagnostics(fields["h"], fields["t"], scene.wet_threshold))
     out.update(early_diagnostics(scene, fields))
-    out["momentum_imbalance_0.7s"] = momentum_imbalance(module, fields, 0.7)
+    # the Eulerian residual needs an Eulerian network; a flow map's own residual (per unit mass) is in the bands
+    out["momentum_imbalance_0.7s"] = float("nan") if module.lagrangian else momentum_imbalance(module, fields, 0.7)
     return out
 
 

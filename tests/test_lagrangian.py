@@ -19,6 +19,41 @@ def _c4():
     return build_scene(compose(["case=c4"]).case)
 
 
+def _finite_differences(f, point, step=1e-4):
+    """First (3, 2) and second (3, 3, 2) derivatives of f: R^3 -> R^2 by central differences."""
+    eye = torch.eye(3, dtype=point.dtype) * step
+    first = torch.stack([(f(point + e) - f(point - e)) / (2 * step) for e in eye])
+    second = torch.stack([torch.stack([(f(point + a + b) - f(point + a - b) - f(point - a + b) + f(point - a - b))
+                                       / (4 * step * step) for b in eye]) for a in eye])
+    return first, second
+
+
+@pytest.mark.parametrize("release_time, output_init", [(0.0, "xavier"), (0.004, "zero")],
+                         ids=["network", "release_term_alone"])
+def test_flow_map_jet_matches_finite_differences(release_time, output_init):
+    """The jets' first and second derivatives of Phi against central differences of Phi itself (float64): the
+    network's part, and the release term s(t) a0(X) alone (a zero last layer), whose X derivatives are h0's up to
+    third order."""
+    torch.manual_seed(0)
+    net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init=output_init, release_time=release_time).double()
+    gen = torch.Generator().manual_seed(1)
+    X, Y = net.labels.sample(6, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
+    X[0], Y[0] = 0.052, 0.003  # in the rim, where h0's derivatives are largest
+    t_rim = 0.003  # early, while the release term is large
+    t = 0.002 + 0.2 * torch.rand(6, generator=gen, dtype=torch.float64)
+    t[0] = t_rim
+    coords = torch.stack([X, Y, t], 1)
+    jet = net._jet(coords, (0, 1, 2), PAIRS_3D)
+    for n in range(len(coords)):
+        first, second = _finite_differences(lambda p: net(p[None])[0].detach(), coords[n].clone(), step=5e-6)
+        moved = first - torch.eye(3, 2, dtype=first.dtype)  # without the identity's unit derivatives
+        scale1, scale2 = float(moved.abs().max()), float(second.abs().max())
+        assert n > 0 or scale2 > 1.0  # the rim point: a large second derivative to compare
+        assert torch.allclose(jet.d[:, n, :], first, atol=1e-5 * scale1 + 1e-9)
+        for k, (i, j) in enumerate(PAIRS_3D):
+            assert torch.allclose(jet.dd[k, n, :], second[i, j], atol=1e-4 * scale2 + 1e-7), (n, i, j)
+
+
 def test_flow_map_jet_matches_autograd_first_and_second_derivatives():
     torch.manual_seed(0)
     net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init="xavier").double()
@@ -202,3 +237,23 @@ def test_tiny_lagrangian_run_conserves_volume_and_writes_every_output(tmp_path):
     assert set(k for k in metrics if k.startswith("holdout_loss_")) == {"holdout_loss_pde"}
     fields = np.load(tmp_path / "fields.npz")
     assert fields["h"].shape[1:] == (60, 40) and (fields["h"] >= 0).all() and np.isfinite(fields["u"]).all()
+
+
+def test_release_term_balances_the_initial_pressure_gradient_exactly():
+    """With the release term and a network at rest (zero last layer), Phi_tt(X, 0) = -g_z grad h0: at t = 0 the
+    residual is gravity's downslope pull alone, -g_x / g, at every label (rim included, where the pressure term is
+    ~20 g); without it the rim's residual is the pressure gradient itself."""
+    scene = _c4()
+    consts = sh2d.Constants2D.from_scene(scene)
+    g = math.sqrt(consts.g_x**2 + consts.g_z**2)
+    gen = torch.Generator().manual_seed(2)
+    uniform = lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64)
+    with_release = FlowMapNetwork(scene, 8, 2, 0.02, 0.01, 0.005, release_time=0.004).double()
+    without = FlowMapNetwork(scene, 8, 2, 0.02, 0.01, 0.005).double()
+    X, Y = with_release.labels.sample(200, uniform)
+    coords = torch.stack([X, Y, torch.zeros_like(X)], 1)
+    r = with_release.residuals(coords, consts)
+    assert torch.allclose(r["x_momentum"], torch.full_like(X, -consts.g_x / g), atol=1e-9)
+    assert torch.allclose(r["y_momentum"], torch.zeros_like(X), atol=1e-9)
+    plain = without.residuals(coords, consts)
+    assert float(plain["x_momentum"].abs().max()) > 10.0  # the rim's pressure gradient, in g

@@ -45,3 +45,6 @@ frame: eulerian
 rim_feature: true
 # lagrangian: h = h0 / max(J, floor), and (floor - J)_+ / floor penalised (a fold, J <= 0, has no meaning)
 jacobian_floor: 0.05
+# lagrangian: t_r > 0 builds the release's pressure acceleration into the map, Phi += t^2 exp(-t / t_r) / 2 (-g_z grad h0),
+# so the stiff initial rim acceleration is exact and the network learns the departure from it; 0: off
+release_time: 0.0

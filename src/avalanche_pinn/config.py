@@ -50,8 +50,11 @@ class ModelConfig:
     frame: str = "eulerian"
     rim_feature: bool = True
     jacobian_floor: float = 0.05
+    release_time: float = 0.0
 
     def __post_init__(self):
+        _number("model", "release_time", self.release_time)
+        _require(self.release_time >= 0, f"model.release_time={self.release_time} must be >= 0 (0: off)")
         _require(self.frame in ("eulerian", "lagrangian"), f"model.frame={self.frame!r}: expected eulerian|lagrangian")
         _require(isinstance(self.rim_feature, bool), f"model.rim_feature={self.rim_feature!r} must be true or false")
         _number("model", "jacobian_floor", self.jacobian_floor)

@@ -63,7 +63,8 @@ class LabelRegion:
 
 class FlowMapNetwork(nn.Module):
     def __init__(self, scene, width: int, depth: int, time_scale: float, time_warp: float, edge_width: float,
-                 rim_feature: bool = True, output_init: str = "zero", jacobian_floor: float = 0.05) -> None:
+                 rim_feature: bool = True, output_init: str = "zero", jacobian_floor: float = 0.05,
+                 release_time: float = 0.0) -> None:
         super().__init__()
         if scene.dimension != 2:
             raise ValueError("model.frame=lagrangian is for 2D scenes")
@@ -74,6 +75,9 @@ class FlowMapNetwork(nn.Module):
         self.edge_width = float(edge_width) if scene.kind == "pile2d" else 0.0
         self.rim_feature = bool(rim_feature) and scene.kind == "pile2d" and self.edge_width > 0
         self.jacobian_floor = float(jacobian_floor)
+        # > 0: the initial pressure acceleration built into the map (see _release)
+        self.release_time = float(release_time)
+        self._h0_cache = None
         self.length = max(scene.H0, scene.R0)
         self.labels = LabelRegion(scene, self.edge_width)
         sizes = [3 + int(self.rim_feature)] + [int(width)] * int(depth) + [2]
@@ -126,7 +130,33 @@ class FlowMapNetwork(nn.Module):
         b2 = decay * (2.0 / self.time_scale**2 - (2.0 * t / self.time_scale**2) ** 2)
         blend = function_of(1.0 - decay, b1, b2, where.get(2, -1), n_dir, pairs)
         identity = Jet.cat([variable(X, where.get(0, -1), n_dir, pairs), variable(Y, where.get(1, -1), n_dir, pairs)])
-        return identity + (blend * out).scale(self.length)
+        moved = identity + (blend * out).scale(self.length)
+        return moved + self._release(coords, where, n_dir, pairs) if self.release_time > 0 else moved
+
+    def _release(self, coords: torch.Tensor, where: dict, n_dir: int, pairs: tuple) -> Jet:
+        """s(t) a0(X) with a0 = -g_z grad h0 (the pressure acceleration at release) and s = t^2 exp(-t / t_r) / 2, so
+        that Phi_tt(X, 0) = a0 + L b''(0) N: the release's stiff rim acceleration (~g_z H0 / (2 w), 20 g on C4) is in
+        the map from the start and the network learns the departure from it (s'' falls to 0 within ~t_r)."""
+        g_z = self.scene.g_z
+        X, Y, t = coords[:, 0], coords[:, 1], coords[:, 2]
+        _, grads, hessians = self._h0_derivatives(coords, order=3)
+        a0 = -g_z * torch.stack(grads, -1)  # (N, 2)
+        d = torch.zeros(n_dir, *a0.shape, dtype=a0.dtype, device=a0.device)
+        for axis in (0, 1):
+            if axis in where:
+                d[where[axis]] = -g_z * torch.stack([hessians[0][axis], hessians[1][axis]], -1)
+        dd = torch.zeros(len(pairs), *a0.shape, dtype=a0.dtype, device=a0.device)
+        axes = list(where)
+        for k, (i, j) in enumerate(pairs):
+            ai, aj = axes[i], axes[j]
+            if ai < 2 and aj < 2:
+                dd[k] = -g_z * torch.stack([hessians[2][c][ai][aj] for c in (0, 1)], -1)
+        t_r = self.release_time
+        decay = torch.exp(-t / t_r)
+        s0 = 0.5 * t * t * decay
+        s1 = decay * (t - 0.5 * t * t / t_r)
+        s2 = decay * (1.0 - 2.0 * t / t_r + 0.5 * t * t / t_r**2)
+        return function_of(s0, s1, s2, where.get(2, -1), n_dir, pairs) * Jet(a0, d, dd, pairs)
 
     def forward(self, coords: torch.Tensor) -> torch.Tensor:
         """Positions Phi (N, 2) of the labels coords[:, :2] at times coords[:, 2]."""
@@ -136,9 +166,18 @@ class FlowMapNetwork(nn.Module):
         jet = self._jet(coords, (2,), ())
         return jet.value, jet.d[0]
 
+    def _h0_derivatives(self, coords: torch.Tensor, order: int):
+        """h0 at the labels coords[:, :2] and its derivatives up to `order` (1 or 3; _derivatives_of_h0's layout).
+        The labels change only when the points are resampled, so they are computed once per point set (the cache
+        holds the point tensor itself: its memory cannot be reused by other points meanwhile)."""
+        if self._h0_cache is None or self._h0_cache[0] is not coords or self._h0_cache[1] < order:
+            self._h0_cache = (coords, order, _derivatives_of_h0(self.scene, coords[:, 0], coords[:, 1],
+                                                                self.edge_width, order))
+        return self._h0_cache[2]
+
     def residuals(self, coords: torch.Tensor, constants) -> dict[str, torch.Tensor]:
         jet = self._jet(coords, (0, 1, 2), PAIRS_3D)
-        h0, h0_X, h0_Y = self.initial_depth(coords[:, 0], coords[:, 1])
+        h0, (h0_X, h0_Y), _ = self._h0_derivatives(coords, order=3 if self.release_time > 0 else 1)
         return flow_map_residuals(jet.d, jet.dd, h0, h0_X, h0_Y, constants, self.jacobian_floor)
 
     def n_parameters(self) -> int:
@@ -178,6 +217,28 @@ class FlowMapNetwork(nn.Module):
             u = np.where(h > 1e-12, hu / h, 0.0)
             v = np.where(h > 1e-12, hv / h, 0.0)
         return {"h": h, "u": u, "v": v}
+
+
+def _derivatives_of_h0(scene, X: torch.Tensor, Y: torch.Tensor, edge_width: float, order: int = 3):
+    """h0 at (X, Y), its gradient [h_X, h_Y], and (order 3) hessians = (grad of h_X, grad of h_Y, third derivatives):
+    hessians[c][a] = d^2 h0 / dX_c dX_a, hessians[2][c][a][b] = d^3 h0 / dX_c dX_a dX_b (nested autograd; no
+    parameters). Order 1: hessians is None."""
+    with torch.enable_grad():
+        X, Y = X.detach().requires_grad_(True), Y.detach().requires_grad_(True)
+        h0 = scene.initial_depth(X, Y, edge_width=edge_width).to(X.dtype)
+
+        def grad(f):
+            out = torch.autograd.grad(f.sum(), (X, Y), create_graph=True, allow_unused=True)
+            return [torch.zeros_like(X) if o is None else o for o in out]
+
+        first = grad(h0)
+        if order >= 3:
+            second = [grad(f) for f in first]
+            third = [[grad(f) for f in row] for row in second]
+    detach = lambda nested: [detach(n) for n in nested] if isinstance(nested, list) else nested.detach()
+    if order < 3:
+        return h0.detach(), detach(first), None
+    return h0.detach(), detach(first), (detach(second[0]), detach(second[1]), detach(third))
 
 
 def _cloud_in_cell(sums: torch.Tensor, pos: torch.Tensor, weights: torch.Tensor, x0: float, y0: float, dx: float,
