@@ -1,13 +1,23 @@
 # @package _global_
 # 2D from physics alone in the Lagrangian frame (python train.py experiment=lagrangian [case=c1|c2|c3|c4|...]):
 # the network is the flow map of the initial mass, x = Phi(X, t), so h = h0 / det(grad Phi) conserves mass exactly,
-# every collocation point is a column of material (no dry domain, no envelope, no volume term) and the loss is the
-# momentum balance per unit mass along the columns' paths (models/flow_map.py, physics/lagrangian2d.py).
-# The data_free budget: log-uniform times, the weight average, Adam with an exponential decay.
+# every collocation point is a column of material (no dry domain, no envelope, no volume term, no thin-sheet
+# shortcut) and the loss is the momentum balance per unit mass along the columns' paths (models/flow_map.py,
+# physics/lagrangian2d.py). Otherwise the data_free budget: log-uniform times, the weight average, Adam with an
+# exponential decay, 1,500 epochs.
 defaults:
   - data_free
   - _self_
 model:
   frame: lagrangian
+  # the map's start, Phi = X + L (1 - exp(-(t / t_s)^2)) N: its acceleration at t = 0 is 2 L N / t_s^2, so a short
+  # t_s turns the network's smallest error into a large acceleration (C4, seed 0: IoU 37 % at 5 ms, 65 % at 20 ms,
+  # 56 % at 50 ms; README)
+  hard_ic_time: 0.02
+  # the release's pressure acceleration -g_z grad h0 (20 g at C4's smoothed rim) in the map over the first ~5 ms:
+  # C4 seed 0 65 -> 71 % (README)
+  release_time: 0.005
 data:
   collocation_region: labels
+  # every point is material: a quarter of data_free's points (which mostly sample where the flow might go)
+  n_collocation: 4000

@@ -15,3 +15,6 @@ volume_within_reach: false
 # the squared PDE residuals at t >= late_time (scene time units) weighted late_weight (1: off, the paper)
 late_weight: 1.0
 late_time: 0.3
+# model.frame=lagrangian: each label's squared residual weighted (h0(X) / H0)^p, so columns count by their mass
+# (p = 1) rather than by their area in label space (0: off); the smoothed rim's thin tail is 40 % of a pile's labels
+mass_power: 0.0

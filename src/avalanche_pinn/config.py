@@ -150,6 +150,7 @@ class LossConfig:
     volume_within_reach: bool = False
     late_weight: float = 1.0
     late_time: float = 0.3
+    mass_power: float = 0.0
 
     def __post_init__(self):
         _require(isinstance(self.volume_within_reach, bool),

@@ -15,8 +15,22 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-# the six second derivatives of a function of (X, Y, t): XX, XY, YY, Xt, Yt, tt
-PAIRS_3D = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
+# the six second derivatives of a function of (X, Y, t): XX, XY, Xt, YY, Yt, tt (the upper triangle row by row, so
+# that the products of first derivatives are three broadcast products of slices: see _pair_products)
+PAIRS_3D = ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))
+
+
+def _is_upper_triangle(pairs: tuple, n_dir: int) -> bool:
+    return tuple(pairs) == tuple((i, j) for i in range(n_dir) for j in range(i, n_dir))
+
+
+def _pair_products(a: torch.Tensor, b: torch.Tensor, pairs: tuple) -> torch.Tensor:
+    """a_i b_j for each pair (i, j): (n_pairs, N, m)."""
+    if pairs and _is_upper_triangle(pairs, a.shape[0]):  # slices, no gathered copies
+        return torch.cat([a[i : i + 1] * b[i:] for i in range(a.shape[0])])
+    i = [p[0] for p in pairs]
+    j = [p[1] for p in pairs]
+    return a[i] * b[j]
 
 
 @dataclass
@@ -30,9 +44,7 @@ class Jet:
         """a_i b_j + a_j b_i for each pair (i, j)."""
         if not self.pairs:
             return self.dd
-        i = [p[0] for p in self.pairs]
-        j = [p[1] for p in self.pairs]
-        return self.d[i] * other.d[j] + self.d[j] * other.d[i]
+        return _pair_products(self.d, other.d, self.pairs) + _pair_products(other.d, self.d, self.pairs)
 
     def linear(self, layer: nn.Linear) -> "Jet":
         weight_t = layer.weight.t()
@@ -43,9 +55,7 @@ class Jet:
         slope = 1.0 - a * a  # tanh' ; tanh'' = -2 a slope
         dd = slope * self.dd
         if self.pairs:
-            i = [p[0] for p in self.pairs]
-            j = [p[1] for p in self.pairs]
-            dd = dd - 2.0 * a * slope * self.d[i] * self.d[j]
+            dd = dd - (2.0 * a * slope) * _pair_products(self.d, self.d, self.pairs)
         return Jet(a, slope * self.d, dd, self.pairs)
 
     def __mul__(self, other: "Jet") -> "Jet":

@@ -91,6 +91,8 @@ class PINNModule(L.LightningModule):
         # otherwise ~1e-3 of a loss the collapse's first 20 ms dominate (README)
         self.late_weight = float(loss_cfg.get("late_weight", 1.0))
         self.late_time = float(loss_cfg.get("late_time", 0.3))
+        # Lagrangian frame: the squared residuals weighted (h0(X) / H0)^p (0 = off)
+        self.mass_power = float(loss_cfg.get("mass_power", 0.0)) if self.lagrangian else 0.0
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
         # An exponential moving average of the weights over the Adam stage (0: off). With resampled points the raw
@@ -148,6 +150,9 @@ class PINNModule(L.LightningModule):
                 self._compiled_pde = torch.compile(self._pde_pointwise)
             pointwise_fn = self._compiled_pde
         pointwise = pointwise_fn(coords)
+        if self.mass_power > 0:
+            h0 = self.net._h0_derivatives(coords, order=1)[0]
+            pointwise = pointwise * (h0 / self.scene.H0).clamp_min(0.0).pow(self.mass_power)
         if self.late_weight != 1.0 and not plain_mean:
             late = coords[:, -1] >= self.late_time
             pointwise = pointwise * torch.where(late, self.late_weight, 1.0).to(pointwise.dtype)

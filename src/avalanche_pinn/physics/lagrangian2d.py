@@ -32,11 +32,11 @@ def flow_map_residuals(phi_d: torch.Tensor, phi_dd: torch.Tensor, h0: torch.Tens
                        h0_Y: torch.Tensor, c: Constants2D, jacobian_floor: float = 0.05) -> dict[str, torch.Tensor]:
     """x_momentum, y_momentum (in g) and fold at each label point.
 
-    phi_d (3, N, 2): d Phi / d (X, Y, t); phi_dd (6, N, 2): the second derivatives XX, XY, YY, Xt, Yt, tt
+    phi_d (3, N, 2): d Phi / d (X, Y, t); phi_dd (6, N, 2): the second derivatives XX, XY, Xt, YY, Yt, tt
     (models/jet.PAIRS_3D); h0, h0_X, h0_Y (N,): the initial depth at the labels and its gradient."""
     (x_X, x_Y, u), (y_X, y_Y, v) = phi_d[..., 0], phi_d[..., 1]
-    (x_XX, x_XY, x_YY, u_X, u_Y, a_x) = phi_dd[..., 0]
-    (y_XX, y_XY, y_YY, v_X, v_Y, a_y) = phi_dd[..., 1]
+    (x_XX, x_XY, u_X, x_YY, u_Y, a_x) = phi_dd[..., 0]
+    (y_XX, y_XY, v_X, y_YY, v_Y, a_y) = phi_dd[..., 1]
     jac = x_X * y_Y - x_Y * y_X
     jac_X = x_XX * y_Y + x_X * y_XY - x_XY * y_X - x_Y * y_XX
     jac_Y = x_XY * y_Y + x_X * y_YY - x_YY * y_X - x_Y * y_XY
