@@ -97,6 +97,10 @@ RUNS = {
     "lagrangian data.n_collocation=4000 model.hard_ic_time=0.02 (seed 0)": seeds("s10_ts20", 0),
     "lagrangian data.n_collocation=4000 model.hard_ic_time=0.02 model.release_time=0.005 (= the preset)":
         seeds("s10_rel5", 0, 1, 2),
+    # the committed preset (after two mathematically identical code changes: h0's derivatives cached, the jets' pair
+    # products reordered): python train.py experiment=lagrangian seed=S hydra.run.dir=outputs/s10_lagc4/seedS
+    "lagrangian (the preset, committed)": seeds("s10_lagc4", 0, 3, 4),
+    "lagrangian loss.late_weight=3 (seeds 0, 3)": seeds("s10_laglw3", 0, 3),
     "lagrangian (preset) data.time_distribution=log_mixed (seed 0)": seeds("s10_rel5lm", 0),
     "lagrangian (preset) loss.late_weight=10 (seed 0)": seeds("s10_rel5lw10", 0),
 }

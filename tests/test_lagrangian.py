@@ -217,6 +217,9 @@ def test_lagrangian_preset_composes_on_every_2d_scene(case):
 def test_lagrangian_config_rejects_what_it_cannot_honour(overrides, message):
     with pytest.raises(ConfigError, match=message):
         validate(compose(["experiment=lagrangian", *overrides]))
+
+
+def test_label_collocation_needs_the_lagrangian_frame():
     with pytest.raises(ConfigError, match="collocation_region=labels"):
         validate(compose(["experiment=data_free", "data.collocation_region=labels"]))
 
@@ -237,6 +240,14 @@ def test_tiny_lagrangian_run_conserves_volume_and_writes_every_output(tmp_path):
     assert set(k for k in metrics if k.startswith("holdout_loss_")) == {"holdout_loss_pde"}
     fields = np.load(tmp_path / "fields.npz")
     assert fields["h"].shape[1:] == (60, 40) and (fields["h"] >= 0).all() and np.isfinite(fields["u"]).all()
+    # the run rebuilt from its config and checkpoint (pipeline.load_run) scores the same held-out loss
+    from omegaconf import OmegaConf
+
+    from avalanche_pinn.pipeline import score_run
+
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")
+    assert score_run(tmp_path)["holdout_loss"] == pytest.approx(metrics["holdout_loss"], rel=1e-5)
 
 
 def test_release_term_balances_the_initial_pressure_gradient_exactly():
