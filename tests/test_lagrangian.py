@@ -286,3 +286,18 @@ def test_mass_power_weights_each_label_by_its_initial_depth():
     h0 = scene.initial_depth(X, Y, edge_width=cfg.model.hard_ic_edge_width)
     assert float(plain._pde_loss(coords)) == pytest.approx(float(pointwise.mean()), rel=1e-6)
     assert float(weighted._pde_loss(coords)) == pytest.approx(float((pointwise * h0 / scene.H0).mean()), rel=1e-5)
+
+
+def test_strip_release_term_has_the_parabola_derivatives():
+    """A strip's h0 = H0 (1 - xi^2) depends on x only: the release term's derivatives exist (zero in y, constant
+    curvature in x) and the t = 0 residual is -g_x / g on the ridge, as on the pile."""
+    scene = build_scene(compose(["case=pseudo2d_15"]).case)
+    consts = sh2d.Constants2D.from_scene(scene)
+    g = math.sqrt(consts.g_x**2 + consts.g_z**2)
+    net = FlowMapNetwork(scene, 8, 2, 0.02, 0.01, 0.0, release_time=0.005).double()
+    gen = torch.Generator().manual_seed(4)
+    X, Y = net.labels.sample(50, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
+    r0 = net.residuals(torch.stack([X, Y, torch.zeros_like(X)], 1), consts)
+    assert torch.allclose(r0["x_momentum"], torch.full_like(X, -consts.g_x / g), atol=1e-9)
+    jet = net._jet(torch.stack([X, Y, torch.full_like(X, 0.003)], 1), (0, 1, 2), PAIRS_3D)
+    assert torch.isfinite(jet.dd).all() and float(jet.dd[:, :, 1].abs().max()) == 0.0  # nothing moves across

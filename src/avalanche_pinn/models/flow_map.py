@@ -228,6 +228,8 @@ def _derivatives_of_h0(scene, X: torch.Tensor, Y: torch.Tensor, edge_width: floa
         h0 = scene.initial_depth(X, Y, edge_width=edge_width).to(X.dtype)
 
         def grad(f):
+            if not f.requires_grad:  # a derivative that is identically zero (a strip's h0 does not depend on Y)
+                return [torch.zeros_like(X), torch.zeros_like(X)]
             out = torch.autograd.grad(f.sum(), (X, Y), create_graph=True, allow_unused=True)
             return [torch.zeros_like(X) if o is None else o for o in out]
 
