@@ -22,7 +22,6 @@ RUNS = [
     ("c2", "outputs/s10_lagc2/seed0", ""),
     ("c3", "outputs/s10_lagc3/seed0", ""),
     ("pseudo2d_15", "outputs/s10_lags15/seed0", ""),
-    ("pseudo2d_20", "outputs/s10_lags20/seed0", ""),
     ("pseudo2d_30", "outputs/s10_lags30/seed0", ""),
     ("c4", "outputs/s10_laglw3/seed0", "loss.late_weight=3"),
     ("c4", "outputs/s10_laglw3/seed3", "loss.late_weight=3"),
