@@ -3,7 +3,8 @@
     Phi(X, t) = X + L b(t) N(X, Y, T(t)[, rim(X)]),     b(t) = 1 - exp(-(t / t_s)^2)
 
 so Phi(X, 0) = X and Phi_t(X, 0) = 0 (the pile released at rest) exactly; L = max(H0, R0) makes N O(1); T is the
-logarithmic time warp of the Eulerian network (model.time_warp). Labels X cover the initial mass only (a pile's
+logarithmic time warp of the Eulerian network (model.time_warp). With model.release_time = t_r > 0 the release's
+pressure acceleration is built in too: Phi += t^2 exp(-t / t_r) / 2 (-g_z grad h0) (see _release). Labels X cover the initial mass only (a pile's
 disc r <= R0 + 3 w with the rim smoothed over w, a strip's ridge), so every training point carries material.
 physics/lagrangian2d.py has the residuals.
 
@@ -90,12 +91,8 @@ class FlowMapNetwork(nn.Module):
 
     def initial_depth(self, X: torch.Tensor, Y: torch.Tensor):
         """h0 at the labels and its gradient (no parameters involved)."""
-        with torch.enable_grad():
-            X, Y = X.detach().requires_grad_(True), Y.detach().requires_grad_(True)
-            h0 = self.scene.initial_depth(X, Y, edge_width=self.edge_width).to(X.dtype)
-            h0_X, h0_Y = torch.autograd.grad(h0.sum(), (X, Y), allow_unused=True)
-        zero = torch.zeros_like(X)
-        return h0.detach(), (zero if h0_X is None else h0_X), (zero if h0_Y is None else h0_Y)
+        h0, (h0_X, h0_Y), _ = _derivatives_of_h0(self.scene, X, Y, self.edge_width, order=1)
+        return h0, h0_X, h0_Y
 
     # -- the map and its derivatives ------------------------------------------------------------------------
     def _jet(self, coords: torch.Tensor, directions: tuple[int, ...], pairs: tuple) -> Jet:

@@ -60,8 +60,3 @@ def flow_map_residuals(phi_d: torch.Tensor, phi_dd: torch.Tensor, h0: torch.Tens
     return {"x_momentum": r_x / g, "y_momentum": r_y / g,
             "fold": torch.relu(jacobian_floor - jac) / jacobian_floor}
 
-
-def depth_at_labels(phi_d: torch.Tensor, h0: torch.Tensor, jacobian_floor: float = 0.05) -> torch.Tensor:
-    """h = h0 / J at each label (phi_d (>= 2, N, 2): the X and Y derivatives first)."""
-    jac = phi_d[0, :, 0] * phi_d[1, :, 1] - phi_d[1, :, 0] * phi_d[0, :, 1]
-    return h0 / jac.clamp_min(jacobian_floor)
