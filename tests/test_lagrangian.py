@@ -54,29 +54,6 @@ def test_flow_map_jet_matches_finite_differences(release_time, output_init):
             assert torch.allclose(jet.dd[k, n, :], second[i, j], atol=1e-4 * scale2 + 1e-7), (n, i, j)
 
 
-def test_late_map_joins_smoothly_and_its_jet_matches_finite_differences():
-    """The late network (model.late_map_start): zero-initialised it leaves the map unchanged; with random weights
-    its gated contribution's derivatives match central differences before, inside and after the ramp."""
-    torch.manual_seed(0)
-    plain = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init="xavier").double()
-    torch.manual_seed(0)
-    net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init="xavier", late_map_start=0.1).double()
-    gen = torch.Generator().manual_seed(1)
-    X, Y = net.labels.sample(5, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
-    coords = torch.stack([X, Y, torch.tensor([0.05, 0.11, 0.15, 0.19, 0.4], dtype=torch.float64)], 1)
-    assert torch.equal(net(coords), plain(coords))
-    torch.nn.init.xavier_uniform_(net.late_layers[-1].weight)
-    moved = (net(coords) - plain(coords)).norm(dim=1)
-    assert moved[0] == 0 and bool((moved[1:] > 1e-6).all())  # nothing before t_l, something after
-    jet = net._jet(coords, (0, 1, 2), PAIRS_3D)
-    for n in range(len(coords)):
-        first, second = _finite_differences(lambda p: net(p[None])[0].detach(), coords[n].clone(), step=1e-5)
-        scale1 = float((first - torch.eye(3, 2, dtype=first.dtype)).abs().max())
-        assert torch.allclose(jet.d[:, n, :], first, atol=1e-5 * scale1 + 1e-9)
-        for k, (i, j) in enumerate(PAIRS_3D):
-            assert torch.allclose(jet.dd[k, n, :], second[i, j], atol=1e-4 * float(second.abs().max()) + 1e-7), (n, i, j)
-
-
 def test_flow_map_jet_matches_autograd_first_and_second_derivatives():
     torch.manual_seed(0)
     net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init="xavier").double()
@@ -236,17 +213,10 @@ def test_lagrangian_preset_composes_on_every_2d_scene(case):
     (["model.hard_ic_edge_width=0"], "hard_ic_edge_width"),
     (["model.jacobian_floor=0"], "jacobian_floor"),
     (["model.frame=lagrange"], "frame"),
-    (["model.late_map_start=0.5"], "t_max / 2"),
-    (["model.late_map_start=-0.1"], "late_map_start"),
 ])
 def test_lagrangian_config_rejects_what_it_cannot_honour(overrides, message):
     with pytest.raises(ConfigError, match=message):
         validate(compose(["experiment=lagrangian", *overrides]))
-
-
-def test_late_map_needs_the_lagrangian_frame():
-    with pytest.raises(ConfigError, match="late_map_start"):
-        validate(compose(["experiment=data_free", "model.late_map_start=0.1"]))
 
 
 def test_label_collocation_needs_the_lagrangian_frame():

@@ -48,6 +48,3 @@ jacobian_floor: 0.05
 # lagrangian: t_r > 0 builds the release's pressure acceleration into the map, Phi += t^2 exp(-t / t_r) / 2 (-g_z grad h0),
 # so the stiff initial rim acceleration is exact and the network learns the departure from it; 0: off
 release_time: 0.0
-# lagrangian: t_l > 0 adds a second network of the same size, Phi += L b(t) g(t) N_late with g a C2 ramp from 0 at t_l
-# to 1 at 2 t_l (evaluated only at t > t_l): the late flow and the deposit get capacity of their own; 0: off
-late_map_start: 0.0

@@ -51,13 +51,10 @@ class ModelConfig:
     rim_feature: bool = True
     jacobian_floor: float = 0.05
     release_time: float = 0.0
-    late_map_start: float = 0.0
 
     def __post_init__(self):
         _number("model", "release_time", self.release_time)
         _require(self.release_time >= 0, f"model.release_time={self.release_time} must be >= 0 (0: off)")
-        _number("model", "late_map_start", self.late_map_start)
-        _require(self.late_map_start >= 0, f"model.late_map_start={self.late_map_start} must be >= 0 (0: off)")
         _require(self.frame in ("eulerian", "lagrangian"), f"model.frame={self.frame!r}: expected eulerian|lagrangian")
         _require(isinstance(self.rim_feature, bool), f"model.rim_feature={self.rim_feature!r} must be true or false")
         _number("model", "jacobian_floor", self.jacobian_floor)
@@ -309,10 +306,6 @@ def _lagrangian_consistent(c: dict) -> None:
     """model.frame=lagrangian (models/flow_map.py) and the keys it cannot honour."""
     lagrangian = c["model"].get("frame", "eulerian") == "lagrangian"
     labels = c["data"].get("collocation_region") == "labels"
-    _require(lagrangian or float(c["model"].get("late_map_start", 0.0)) == 0,
-             "model.late_map_start is a part of the Lagrangian flow map: it needs model.frame=lagrangian")
-    _require(float(c["model"].get("late_map_start", 0.0)) * 2 < float(c["case"].get("t_max", float("inf"))),
-             "model.late_map_start must be below t_max / 2 (the late network's ramp runs from it to twice it)")
     _require(lagrangian == labels, "data.collocation_region=labels goes with model.frame=lagrangian (and only with it)")
     if not lagrangian:
         return

@@ -65,7 +65,7 @@ class LabelRegion:
 class FlowMapNetwork(nn.Module):
     def __init__(self, scene, width: int, depth: int, time_scale: float, time_warp: float, edge_width: float,
                  rim_feature: bool = True, output_init: str = "zero", jacobian_floor: float = 0.05,
-                 release_time: float = 0.0, late_map_start: float = 0.0) -> None:
+                 release_time: float = 0.0) -> None:
         super().__init__()
         if scene.dimension != 2:
             raise ValueError("model.frame=lagrangian is for 2D scenes")
@@ -79,9 +79,6 @@ class FlowMapNetwork(nn.Module):
         # > 0: the initial pressure acceleration built into the map (see _release)
         self.release_time = float(release_time)
         self._h0_cache = None
-        # > 0: a second network N_late, switched on by a C2 ramp g(t) from t_l to 2 t_l (see _jet): its own capacity
-        # for the slow late flow and the deposit, which the first network otherwise shares with the stiff collapse
-        self.late_map_start = float(late_map_start)
         self.length = max(scene.H0, scene.R0)
         self.labels = LabelRegion(scene, self.edge_width)
         sizes = [3 + int(self.rim_feature)] + [int(width)] * int(depth) + [2]
@@ -91,13 +88,6 @@ class FlowMapNetwork(nn.Module):
             nn.init.zeros_(layer.bias)
         if output_init == "zero":  # start at rest (Phi = X) whatever the seed
             nn.init.zeros_(self.layers[-1].weight)
-        self.late_layers = None
-        if self.late_map_start > 0:
-            self.late_layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
-            for layer in self.late_layers:
-                nn.init.xavier_uniform_(layer.weight)
-                nn.init.zeros_(layer.bias)
-            nn.init.zeros_(self.late_layers[-1].weight)  # joins without changing the map
 
     def initial_depth(self, X: torch.Tensor, Y: torch.Tensor):
         """h0 at the labels and its gradient (no parameters involved)."""
@@ -129,10 +119,7 @@ class FlowMapNetwork(nn.Module):
             dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
             scale = 1.0 / (2.0 * sc.R0 * self.edge_width)
             inputs.append((dx * dx + dy * dy).scale(-scale).shift(sc.R0**2 * scale).tanh())
-        inputs = Jet.cat(inputs)
-        out = mlp_jet(self.layers, inputs)
-        if self.late_layers is not None:
-            out = self._add_late(out, inputs, t, where.get(2, -1), n_dir, pairs)
+        out = mlp_jet(self.layers, Jet.cat(inputs))
         # b(t) = 1 - exp(-q), q = (t / t_s)^2
         q = (t / self.time_scale) ** 2
         decay = torch.exp(-q)
@@ -142,21 +129,6 @@ class FlowMapNetwork(nn.Module):
         identity = Jet.cat([variable(X, where.get(0, -1), n_dir, pairs), variable(Y, where.get(1, -1), n_dir, pairs)])
         moved = identity + (blend * out).scale(self.length)
         return moved + self._release(coords, where, n_dir, pairs) if self.release_time > 0 else moved
-
-    def _add_late(self, out: Jet, inputs: Jet, t: torch.Tensor, t_axis: int, n_dir: int, pairs: tuple) -> Jet:
-        """out + g(t) N_late at the points with t > t_l: g = s^3 (10 - 15 s + 6 s^2), s = (t - t_l) / t_l clamped to
-        [0, 1], rises from 0 to 1 with zero slope and curvature at both ends (the acceleration stays continuous), and
-        is exactly 0 before t_l, so N_late is evaluated only where it contributes."""
-        late = torch.nonzero(t > self.late_map_start).squeeze(1)
-        if late.numel() == 0:
-            return out
-        t_l = self.late_map_start
-        s = ((t[late] - t_l) / t_l).clamp(max=1.0)
-        ramp = s**3 * (10.0 - 15.0 * s + 6.0 * s * s)
-        slope = 30.0 * s * s * (1.0 - s) ** 2 / t_l
-        curvature = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / t_l**2
-        gate = function_of(ramp, slope, curvature, t_axis, n_dir, pairs)
-        return out.add_rows(late, gate * mlp_jet(self.late_layers, inputs.rows(late)))
 
     def _release(self, coords: torch.Tensor, where: dict, n_dir: int, pairs: tuple) -> Jet:
         """s(t) a0(X) with a0 = -g_z grad h0 (the pressure acceleration at release) and s = t^2 exp(-t / t_r) / 2, so

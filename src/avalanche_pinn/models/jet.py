@@ -71,15 +71,6 @@ class Jet:
     def shift(self, offset: float) -> "Jet":
         return Jet(self.value + offset, self.d, self.dd, self.pairs)
 
-    def rows(self, index: torch.Tensor) -> "Jet":
-        """The jet at the points `index` only."""
-        return Jet(self.value[index], self.d[:, index], self.dd[:, index], self.pairs)
-
-    def add_rows(self, index: torch.Tensor, other: "Jet") -> "Jet":
-        """This jet with `other` (the jet at the points `index`) added there."""
-        return Jet(self.value.index_add(0, index, other.value), self.d.index_add(1, index, other.d),
-                   self.dd.index_add(1, index, other.dd), self.pairs)
-
     @staticmethod
     def cat(jets: list["Jet"]) -> "Jet":
         return Jet(torch.cat([j.value for j in jets], -1), torch.cat([j.d for j in jets], -1),
