@@ -28,14 +28,16 @@ def _finite_differences(f, point, step=1e-4):
     return first, second
 
 
-@pytest.mark.parametrize("release_time, output_init", [(0.0, "xavier"), (0.004, "zero")],
-                         ids=["network", "release_term_alone"])
-def test_flow_map_jet_matches_finite_differences(release_time, output_init):
+@pytest.mark.parametrize("release_time, output_init, mirror_y", [(0.0, "xavier", False), (0.004, "zero", False),
+                                                                 (0.004, "xavier", True)],
+                         ids=["network", "release_term_alone", "mirrored"])
+def test_flow_map_jet_matches_finite_differences(release_time, output_init, mirror_y):
     """The jets' first and second derivatives of Phi against central differences of Phi itself (float64): the
-    network's part, and the release term s(t) a0(X) alone (a zero last layer), whose X derivatives are h0's up to
-    third order."""
+    network's part, the release term s(t) a0(X) alone (a zero last layer), whose X derivatives are h0's up to
+    third order, and the mirrored map (model.mirror_y)."""
     torch.manual_seed(0)
-    net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init=output_init, release_time=release_time).double()
+    net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init=output_init, release_time=release_time,
+                         mirror_y=mirror_y).double()
     gen = torch.Generator().manual_seed(1)
     X, Y = net.labels.sample(6, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
     X[0], Y[0] = 0.052, 0.003  # in the rim, where h0's derivatives are largest
@@ -52,6 +54,24 @@ def test_flow_map_jet_matches_finite_differences(release_time, output_init):
         assert torch.allclose(jet.d[:, n, :], first, atol=1e-5 * scale1 + 1e-9)
         for k, (i, j) in enumerate(PAIRS_3D):
             assert torch.allclose(jet.dd[k, n, :], second[i, j], atol=1e-4 * scale2 + 1e-7), (n, i, j)
+
+
+def test_mirrored_map_commutes_with_the_reflection_and_refuses_an_asymmetric_scene():
+    torch.manual_seed(0)
+    scene = _c4()
+    net = FlowMapNetwork(scene, 16, 3, 0.02, 0.01, 0.005, output_init="xavier", release_time=0.005,
+                         mirror_y=True).double()
+    gen = torch.Generator().manual_seed(2)
+    X, Y = net.labels.sample(50, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
+    t = 0.3 * torch.rand(50, generator=gen, dtype=torch.float64)
+    phi = net(torch.stack([X, Y, t], 1))
+    mirrored = net(torch.stack([X, 2 * scene.y_c - Y, t], 1))
+    assert float((phi[:, 1] - Y).abs().max()) > 1e-4  # a map that moves across the slope
+    assert torch.allclose(mirrored[:, 0], phi[:, 0], atol=1e-12)
+    assert torch.allclose(mirrored[:, 1], 2 * scene.y_c - phi[:, 1], atol=1e-12)
+    lopsided = build_scene(compose(["case=c4", "case.y_min=-0.3"]).case)
+    with pytest.raises(ValueError, match="mirror"):
+        FlowMapNetwork(lopsided, 8, 2, 0.02, 0.01, 0.005, mirror_y=True)
 
 
 def test_flow_map_jet_matches_autograd_first_and_second_derivatives():
@@ -91,11 +111,15 @@ def _inverse(x, y, t, iterations=40):
     return x - a * Y**2, Y
 
 
-def test_flow_map_residual_is_the_eulerian_momentum_residual_per_unit_mass():
+@pytest.mark.parametrize("friction_law, velocity_smoothing", [("regularized", 1e-3), ("projection", 1e-3),
+                                                               ("projection", 3.0)])
+def test_flow_map_residual_is_the_eulerian_momentum_residual_per_unit_mass(friction_law, velocity_smoothing):
     """h = h0 / J and U = Phi_t of a known nonlinear map, written as Eulerian fields (by inverting the map) and put
-    through sh2d's residuals: R_x / (h g), R_y / (h g) equal the Lagrangian residual, and R_mass = 0."""
+    through sh2d's residuals: R_x / (h g), R_y / (h g) equal the Lagrangian residual, and R_mass = 0. Both friction
+    laws; the wide projection (w_U = 3 m/s) puts points on both sides of the friction disc."""
     scene = _c4()
-    consts = sh2d.Constants2D.from_scene(scene, velocity_smoothing=1e-3, shear_smoothing=1e-2)
+    consts = sh2d.Constants2D.from_scene(scene, velocity_smoothing=velocity_smoothing, shear_smoothing=1e-2,
+                                         friction_law=friction_law)
     g = math.sqrt(consts.g_x**2 + consts.g_z**2)
     gen = torch.Generator().manual_seed(3)
     n = 12
@@ -199,6 +223,26 @@ def test_label_region_covers_the_pile_and_its_rim_and_samples_inside_it():
     assert 0.2 < float((r < region.radius / 2).float().mean()) < 0.3
 
 
+@pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
+def test_labels_drawn_by_mass_have_the_initial_depth_as_density(case):
+    """data.label_density=mass: the labels' histogram over h0 / H0 bins follows h0 (mass) rather than area."""
+    scene = build_scene(compose([f"case={case}"]).case)
+    edge = 0.005 if scene.kind == "pile2d" else 0.0
+    gen = torch.Generator().manual_seed(0)
+    uniform = lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64)
+    by_area = LabelRegion(scene, edge).sample(40000, uniform)
+    by_mass = LabelRegion(scene, edge, density="mass").sample(20000, uniform)
+    assert by_mass[0].shape == (20000,)
+    depth_area = scene.initial_depth(*by_area, edge_width=edge) / scene.H0
+    depth_mass = scene.initial_depth(*by_mass, edge_width=edge) / scene.H0
+    # mass density = area density x h0 / mean(h0): the expected mean of h0 under it is E_area[h0^2] / E_area[h0]
+    expected = float((depth_area**2).mean() / depth_area.mean())
+    assert float(depth_mass.mean()) == pytest.approx(expected, rel=0.02)
+    assert float(depth_mass.mean()) > float(depth_area.mean()) * 1.1  # and not the area density's
+    thin = 0.05  # the pile's rim tail: many labels by area, few by mass
+    assert float((depth_mass < thin).float().mean()) < 0.3 * float((depth_area < thin).float().mean()) + 1e-3
+
+
 @pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4", "pseudo2d_15", "pseudo2d_20", "pseudo2d_30"])
 def test_lagrangian_preset_composes_on_every_2d_scene(case):
     cfg = compose(["experiment=lagrangian", f"case={case}"])
@@ -209,14 +253,20 @@ def test_lagrangian_preset_composes_on_every_2d_scene(case):
 @pytest.mark.parametrize("overrides, message", [
     (["loss.w_data=50"], "w_data=0"),
     (["data.collocation_region=kinematic"], "collocation_region=labels"),
-    (["physics.friction_law=projection"], "regularized"),
     (["model.hard_ic_edge_width=0"], "hard_ic_edge_width"),
     (["model.jacobian_floor=0"], "jacobian_floor"),
     (["model.frame=lagrange"], "frame"),
+    (["data.label_density=volume"], "label_density"),
+    (["model.mirror_y=yes"], "mirror_y"),
 ])
 def test_lagrangian_config_rejects_what_it_cannot_honour(overrides, message):
     with pytest.raises(ConfigError, match=message):
         validate(compose(["experiment=lagrangian", *overrides]))
+
+
+def test_mirror_y_needs_the_lagrangian_frame():
+    with pytest.raises(ConfigError, match="mirror_y"):
+        validate(compose(["experiment=data_free", "model.mirror_y=true"]))
 
 
 def test_label_collocation_needs_the_lagrangian_frame():

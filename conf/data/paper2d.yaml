@@ -15,8 +15,11 @@ obs_per_profile: null
 # 2D: where collocation points go: domain (the paper: uniform over the ~99 % dry domain) | envelope (a share
 # envelope_fraction inside the reference's wetted space-time region dilated by envelope_margin_m, the rest uniform)
 # | kinematic (the same share inside a front-speed bound from the scene's parameters: no solution needed, see
-# avalanche_pinn.data.envelope)
+# avalanche_pinn.data.envelope) | labels (model.frame=lagrangian: the initial mass's labels, models/flow_map.py)
 collocation_region: domain
+# labels: how they are drawn over the initial mass: area (uniform in label space) | mass (density h0 / V0, by rejection:
+# no points spent on the smoothed rim's thin tail, 40 % of a pile's area and 8 % of its mass)
+label_density: area
 envelope_fraction: 0.9
 envelope_margin_m: 0.02
 # 2D: share of IC points drawn in a box of +-2 R0 around the initial mass (0: uniform, the paper)

@@ -48,3 +48,6 @@ jacobian_floor: 0.05
 # lagrangian: t_r > 0 builds the release's pressure acceleration into the map, Phi += t^2 exp(-t / t_r) / 2 (-g_z grad h0),
 # so the stiff initial rim acceleration is exact and the network learns the departure from it; 0: off
 release_time: 0.0
+# lagrangian: build the scene's mirror symmetry about y = y_c into the map (the layers see (Y - y_c)^2 and the
+# cross-slope displacement is odd in Y - y_c), so no seed can break it; needs a symmetric scene (C1-C4, the strips)
+mirror_y: false

@@ -51,11 +51,13 @@ class ModelConfig:
     rim_feature: bool = True
     jacobian_floor: float = 0.05
     release_time: float = 0.0
+    mirror_y: bool = False
 
     def __post_init__(self):
         _number("model", "release_time", self.release_time)
         _require(self.release_time >= 0, f"model.release_time={self.release_time} must be >= 0 (0: off)")
         _require(self.frame in ("eulerian", "lagrangian"), f"model.frame={self.frame!r}: expected eulerian|lagrangian")
+        _require(isinstance(self.mirror_y, bool), f"model.mirror_y={self.mirror_y!r} must be true or false")
         _require(isinstance(self.rim_feature, bool), f"model.rim_feature={self.rim_feature!r} must be true or false")
         _number("model", "jacobian_floor", self.jacobian_floor)
         _require(0 < self.jacobian_floor < 1, f"model.jacobian_floor={self.jacobian_floor} must be in (0, 1)")
@@ -97,6 +99,7 @@ class DataConfig:
     observations: str | None = None
     obs_per_profile: int | None = None
     collocation_region: str = "domain"
+    label_density: str = "area"
     envelope_fraction: float = 0.9
     envelope_margin_m: float = 0.02
     ic_focus_fraction: float = 0.0
@@ -115,6 +118,7 @@ class DataConfig:
             _number("data", k, getattr(self, k))
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.residual_k > 0 or self.residual_c > 0, "data.residual_k and data.residual_c cannot both be 0")
+        _require(self.label_density in ("area", "mass"), f"data.label_density={self.label_density!r}: expected area|mass")
         _require(self.collocation_region in ("domain", "envelope", "kinematic", "labels"),
                  f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic|labels")
         for k in ("envelope_fraction", "ic_focus_fraction"):
@@ -306,6 +310,8 @@ def _lagrangian_consistent(c: dict) -> None:
     """model.frame=lagrangian (models/flow_map.py) and the keys it cannot honour."""
     lagrangian = c["model"].get("frame", "eulerian") == "lagrangian"
     labels = c["data"].get("collocation_region") == "labels"
+    _require(lagrangian or not c["model"].get("mirror_y", False),
+             "model.mirror_y is built into the Lagrangian flow map: it needs model.frame=lagrangian")
     _require(lagrangian == labels, "data.collocation_region=labels goes with model.frame=lagrangian (and only with it)")
     if not lagrangian:
         return
@@ -313,8 +319,6 @@ def _lagrangian_consistent(c: dict) -> None:
     _require(kind in ("pile2d", "strip2d"), f"model.frame=lagrangian needs a 2D scene, got case.kind={kind!r}")
     _require(float(c["loss"]["w_data"]) == 0,
              "model.frame=lagrangian has no Eulerian depth to fit deposit data to: set loss.w_data=0")
-    _require(c["physics"].get("friction_law", "regularized") == "regularized",
-             "model.frame=lagrangian implements physics.friction_law=regularized only")
     _require(kind != "pile2d" or float(c["model"].get("hard_ic_edge_width", 0.0)) > 0,
              "model.frame=lagrangian on a pile needs model.hard_ic_edge_width > 0 (the sharp wall has no pressure gradient)")
 

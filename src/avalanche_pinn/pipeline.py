@@ -131,7 +131,8 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
         n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs and not lagrangian, observations=observations,
     )
     if lagrangian:
-        datamodule.labels = LabelRegion(scene, float(cfg.model.hard_ic_edge_width) if scene.kind == "pile2d" else 0.0)
+        datamodule.labels = LabelRegion(scene, float(cfg.model.hard_ic_edge_width) if scene.kind == "pile2d" else 0.0,
+                                        str(cfg.data.get("label_density", "area")))
     elif scene.dimension == 2 and cfg.data.collocation_region != "domain":
         margin = float(cfg.data.envelope_margin_m)
         datamodule.envelope = (SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold, margin)

@@ -30,8 +30,10 @@ class LabelRegion:
     """Where the initial mass is, in label space: a pile's disc r <= R0 + 3 w (w its rim's width), a strip's ridge
     |x - x_c| <= R0 across the whole width."""
 
-    def __init__(self, scene, edge_width: float) -> None:
+    def __init__(self, scene, edge_width: float, density: str = "area") -> None:
         self.scene = scene
+        self.edge_width = float(edge_width)
+        self.density = density  # how sample() draws labels: area | mass
         if scene.kind == "pile2d":
             self.radius = scene.R0 + LABEL_MARGIN * edge_width
             self.lower = (scene.x_c - self.radius, scene.y_c - self.radius)
@@ -42,7 +44,20 @@ class LabelRegion:
             self.upper = (scene.x_c + scene.R0, scene.y_max)
 
     def sample(self, n: int, uniform) -> list[torch.Tensor]:
-        """n labels uniform over the region; uniform(n, lo, hi) draws from the caller's generator."""
+        """n labels over the region, uniform in area or (density="mass") with density h0 / V0 by rejection;
+        uniform(n, lo, hi) draws from the caller's generator."""
+        if self.density == "area":
+            return self._uniform_labels(n, uniform)
+        kept, count = [], 0
+        while count < n:  # acceptance V0 / (H0 * region area): ~0.6 on a pile, 2/3 on a strip
+            X, Y = self._uniform_labels(2 * n, uniform)
+            keep = uniform(2 * n, 0.0, 1.0) * self.scene.H0 < self.scene.initial_depth(X, Y, edge_width=self.edge_width)
+            kept.append(torch.stack([X[keep], Y[keep]], 1))
+            count += int(keep.sum())
+        labels = torch.cat(kept)[:n]
+        return [labels[:, 0], labels[:, 1]]
+
+    def _uniform_labels(self, n: int, uniform) -> list[torch.Tensor]:
         sc = self.scene
         if sc.kind == "pile2d":
             radius = self.radius * uniform(n, 0.0, 1.0).sqrt()
@@ -65,7 +80,7 @@ class LabelRegion:
 class FlowMapNetwork(nn.Module):
     def __init__(self, scene, width: int, depth: int, time_scale: float, time_warp: float, edge_width: float,
                  rim_feature: bool = True, output_init: str = "zero", jacobian_floor: float = 0.05,
-                 release_time: float = 0.0) -> None:
+                 release_time: float = 0.0, mirror_y: bool = False) -> None:
         super().__init__()
         if scene.dimension != 2:
             raise ValueError("model.frame=lagrangian is for 2D scenes")
@@ -79,6 +94,10 @@ class FlowMapNetwork(nn.Module):
         # > 0: the initial pressure acceleration built into the map (see _release)
         self.release_time = float(release_time)
         self._h0_cache = None
+        # the scene's mirror symmetry about y = y_c built in (see _jet)
+        self.mirror_y = bool(mirror_y)
+        if self.mirror_y and not scene.symmetric_in_y:
+            raise ValueError("model.mirror_y needs a scene mirror-symmetric about y = y_c")
         self.length = max(scene.H0, scene.R0)
         self.labels = LabelRegion(scene, self.edge_width)
         sizes = [3 + int(self.rim_feature)] + [int(width)] * int(depth) + [2]
@@ -102,8 +121,12 @@ class FlowMapNetwork(nn.Module):
         where = {axis: k for k, axis in enumerate(directions)}
         X, Y, t = coords[:, 0], coords[:, 1], coords[:, 2]
         lo, hi = self.labels.lower, self.labels.upper
+        half_y = (hi[1] - lo[1]) / 2
+        across = variable(Y, where.get(1, -1), n_dir, pairs).shift(-(lo[1] + hi[1]) / 2).scale(1 / half_y)  # [-1, 1]
+        # mirror_y: the layers see (Y - y_c)^2, so N is even in it, and N_y is multiplied by (Y - y_c) (odd): the map
+        # commutes with the reflection y -> 2 y_c - y exactly
         inputs = [variable(X, where.get(0, -1), n_dir, pairs).shift(-(lo[0] + hi[0]) / 2).scale(2 / (hi[0] - lo[0])),
-                  variable(Y, where.get(1, -1), n_dir, pairs).shift(-(lo[1] + hi[1]) / 2).scale(2 / (hi[1] - lo[1]))]
+                  (across * across).scale(2.0).shift(-1.0) if self.mirror_y else across]
         t_max = self.scene.t_max
         if self.time_warp > 0:  # T = t_max log(1 + t / t_c) / log(1 + t_max / t_c)
             norm = t_max / math.log1p(t_max / self.time_warp)
@@ -120,6 +143,8 @@ class FlowMapNetwork(nn.Module):
             scale = 1.0 / (2.0 * sc.R0 * self.edge_width)
             inputs.append((dx * dx + dy * dy).scale(-scale).shift(sc.R0**2 * scale).tanh())
         out = mlp_jet(self.layers, Jet.cat(inputs))
+        if self.mirror_y:
+            out = Jet.cat([out.columns(0, 1), out.columns(1, 2) * across])
         # b(t) = 1 - exp(-q), q = (t / t_s)^2
         q = (t / self.time_scale) ** 2
         decay = torch.exp(-q)

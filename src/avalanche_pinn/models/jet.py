@@ -71,6 +71,9 @@ class Jet:
     def shift(self, offset: float) -> "Jet":
         return Jet(self.value + offset, self.d, self.dd, self.pairs)
 
+    def columns(self, start: int, stop: int) -> "Jet":
+        return Jet(self.value[:, start:stop], self.d[..., start:stop], self.dd[..., start:stop], self.pairs)
+
     @staticmethod
     def cat(jets: list["Jet"]) -> "Jet":
         return Jet(torch.cat([j.value for j in jets], -1), torch.cat([j.d for j in jets], -1),

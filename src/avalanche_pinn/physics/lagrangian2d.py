@@ -5,6 +5,8 @@ The unknown is the flow map x = Phi(X, t): where the column that started at X (i
     U = Phi_t,   F = grad_X Phi,   J = det F,   h = h0(X) / J          (mass conservation, exact by construction)
     R = Phi_tt - g_vec + g_z grad_x h + tan(delta) g_z U / |U| + sin(phi) g_z (sgn(u_y) h_y, sgn(v_x) h_x)
 
+(regularized friction; physics.friction_law=projection writes Coulomb's law as sh2d does, R = -(F - P_r(F + r U / w_U)),
+F the friction force the balance needs, r = g_z tan(delta) per unit mass: a resting column is an exact solution)
 with Eulerian gradients by the chain rule, grad_x a = F^-T grad_X a, and grad_X h = grad_X h0 / J - h0 grad_X J / J^2
 (grad_X J needs the map's second space derivatives). This is sh2d's momentum balance divided by h and written along
 the column's path (Du/Dt = (hu)_t + div flux, over h, by the mass balance): R = 0 exactly where sh2d's R_x = R_y = 0
@@ -51,11 +53,20 @@ def flow_map_residuals(phi_d: torch.Tensor, phi_dd: torch.Tensor, h0: torch.Tens
     h_x, h_y = eulerian(h_X, h_Y)
     _, u_y = eulerian(u_X, u_Y)
     v_x, _ = eulerian(v_X, v_Y)
-    dir_x, dir_y = basal_direction(u, v, c)
     basal = c.g_z * c.tan_delta
     internal = c.sin_phi * c.g_z
-    r_x = a_x - c.g_x + c.g_z * h_x + basal * dir_x + internal * smooth_sign(u_y, c.shear_smoothing) * h_y
-    r_y = a_y - c.g_y + c.g_z * h_y + basal * dir_y + internal * smooth_sign(v_x, c.shear_smoothing) * h_x
+    # the friction force per unit mass the momentum balance needs: gravity, pressure and internal friction - Phi_tt
+    need_x = c.g_x - c.g_z * h_x - internal * smooth_sign(u_y, c.shear_smoothing) * h_y - a_x
+    need_y = c.g_y - c.g_z * h_y - internal * smooth_sign(v_x, c.shear_smoothing) * h_x - a_y
+    if c.friction_law == "projection":  # sh2d's natural-map form per unit mass (r = g_z tan(delta)): rest is exact
+        stiffness = basal / c.velocity_smoothing
+        p_x, p_y = need_x + stiffness * u, need_y + stiffness * v
+        norm = torch.sqrt((p_x * p_x + p_y * p_y).clamp_min(1e-36))
+        scale = basal / torch.maximum(norm, torch.full_like(norm, basal))
+        r_x, r_y = -(need_x - scale * p_x), -(need_y - scale * p_y)
+    else:
+        dir_x, dir_y = basal_direction(u, v, c)
+        r_x, r_y = basal * dir_x - need_x, basal * dir_y - need_y
     g = math.sqrt(c.g_x**2 + c.g_y**2 + c.g_z**2)
     return {"x_momentum": r_x / g, "y_momentum": r_y / g,
             "fold": torch.relu(jacobian_floor - jac) / jacobian_floor}
