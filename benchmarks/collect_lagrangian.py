@@ -1,6 +1,6 @@
 """Assemble benchmarks/results/lagrangian_summary.csv: the Lagrangian frame (experiment=lagrangian) on every 2D scene.
 
-Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` with one
+Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (session 11: s11_) with one
 torch thread, two side by side (README "2D in the Lagrangian frame"). outputs/ is not in git: a run folder that is
 gone keeps its row from the CSV already written. Usage (from the repository root): python -m benchmarks.collect_lagrangian
 """
@@ -25,6 +25,21 @@ RUNS = [
     ("pseudo2d_30", "outputs/s10_lags30/seed0", ""),
     ("c4", "outputs/s10_laglw3/seed0", "loss.late_weight=3"),
     ("c4", "outputs/s10_laglw3/seed3", "loss.late_weight=3"),
+    # session 11 (outputs/s11_<name>/seedS)
+    ("c4", "outputs/s11_lbfgs/seed0", "trainer.lbfgs_steps=300 optim.lbfgs_resample_every=100"),
+    ("c4", "outputs/s11_late15/seed0", "model.late_map_start=0.15 (at commit 5f7f297, since removed)"),
+    ("c4", "outputs/s11_mp1/seed0", "loss.mass_power=1"),
+    ("c4", "outputs/s11_mp1/seed3", "loss.mass_power=1"),
+    ("c4", "outputs/s11_mp1/seed4", "loss.mass_power=1"),
+    ("c4", "outputs/s11_md/seed0", "data.label_density=mass"),
+    ("c4", "outputs/s11_mp1mir/seed3", "loss.mass_power=1 model.mirror_y=true"),
+    ("c4", "outputs/s11_mp1proj/seed4", "loss.mass_power=1 physics.friction_law=projection physics.velocity_smoothing=0.02"),
+    ("c4", "outputs/s11_mp1lw3/seed4", "loss.mass_power=1 loss.late_weight=3"),
+    ("c4", "outputs/s11_mp05/seed0", "loss.mass_power=0.5 (the preset's value since session 11)"),
+    ("c4", "outputs/s11_mp05/seed1", "loss.mass_power=0.5 (the preset's value since session 11)"),
+    ("c4", "outputs/s11_mp05/seed2", "loss.mass_power=0.5 (the preset's value since session 11)"),
+    ("c4", "outputs/s11_mp05/seed3", "loss.mass_power=0.5 (the preset's value since session 11)"),
+    ("c4", "outputs/s11_mp05/seed4", "loss.mass_power=0.5 (the preset's value since session 11)"),
 ]
 KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min",
         "volume_ratio_final", "volume_ratio_max", "area_excess_pct", "mean_speed_peak_m_s", "mean_speed_ref_peak_m_s",

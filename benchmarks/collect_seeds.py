@@ -95,14 +95,24 @@ RUNS = {
     "lagrangian data.n_collocation=4000 model.hard_ic_time=0.005 (seed 0, 2 threads)": seeds("s10_lag4k", 0),
     "lagrangian data.n_collocation=4000 model.hard_ic_time=0.05 (seed 0)": seeds("s10_ts50", 0),
     "lagrangian data.n_collocation=4000 model.hard_ic_time=0.02 (seed 0)": seeds("s10_ts20", 0),
-    "lagrangian data.n_collocation=4000 model.hard_ic_time=0.02 model.release_time=0.005 (= the preset)":
+    "lagrangian data.n_collocation=4000 model.hard_ic_time=0.02 model.release_time=0.005 (= the session 10 preset)":
         seeds("s10_rel5", 0, 1, 2),
     # the committed preset (after two mathematically identical code changes: h0's derivatives cached, the jets' pair
     # products reordered): python train.py experiment=lagrangian seed=S hydra.run.dir=outputs/s10_lagc4/seedS
-    "lagrangian (the preset, committed)": seeds("s10_lagc4", 0, 3, 4),
+    "lagrangian (the session 10 preset, loss.mass_power=0)": seeds("s10_lagc4", 0, 3, 4),
     "lagrangian loss.late_weight=3 (seeds 0, 3)": seeds("s10_laglw3", 0, 3),
     "lagrangian (preset) data.time_distribution=log_mixed (seed 0)": seeds("s10_rel5lm", 0),
     "lagrangian (preset) loss.late_weight=10 (seed 0)": seeds("s10_rel5lw10", 0),
+    # session 11, the same way (hydra.run.dir=outputs/s11_<name>/seedS), overrides on the session 10 preset
+    "lagrangian loss.mass_power=0.5 (the preset since session 11)": seeds("s11_mp05", 0, 1, 2, 3, 4),
+    "lagrangian loss.mass_power=1 (seeds 0, 3, 4)": seeds("s11_mp1", 0, 3, 4),
+    "lagrangian data.label_density=mass (seed 0)": seeds("s11_md", 0),
+    "lagrangian loss.mass_power=1 model.mirror_y=true (seed 3)": seeds("s11_mp1mir", 3),
+    "lagrangian loss.mass_power=1 physics.friction_law=projection physics.velocity_smoothing=0.02 (seed 4)":
+        seeds("s11_mp1proj", 4),
+    "lagrangian loss.mass_power=1 loss.late_weight=3 (seed 4)": seeds("s11_mp1lw3", 4),
+    "lagrangian trainer.lbfgs_steps=300 optim.lbfgs_resample_every=100 (seed 0)": seeds("s11_lbfgs", 0),
+    "lagrangian model.late_map_start=0.15 (commit 5f7f297, removed; seed 0)": seeds("s11_late15", 0),
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "volume_ratio_final",
         "area_excess_pct", "mean_speed_peak_m_s")

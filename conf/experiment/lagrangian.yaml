@@ -3,8 +3,8 @@
 # the network is the flow map of the initial mass, x = Phi(X, t), so h = h0 / det(grad Phi) conserves mass exactly,
 # every collocation point is a column of material (no dry domain, no envelope, no volume term, no thin-sheet
 # shortcut) and the loss is the momentum balance per unit mass along the columns' paths (models/flow_map.py,
-# physics/lagrangian2d.py). Otherwise the data_free budget: log-uniform times, the weight average, Adam with an
-# exponential decay, 1,500 epochs.
+# physics/lagrangian2d.py), each label weighted by the square root of its initial depth. Otherwise the data_free
+# budget: log-uniform times, the weight average, Adam with an exponential decay, 1,500 epochs.
 defaults:
   - data_free
   - _self_
@@ -17,6 +17,11 @@ model:
   # the release's pressure acceleration -g_z grad h0 (20 g at C4's smoothed rim) in the map over the first ~5 ms:
   # C4 seed 0 65 -> 71 % (README)
   release_time: 0.005
+loss:
+  # each label's squared residual weighted by sqrt(h0 / H0): the smoothed rim's thin tail (40 % of the labels, 8 % of
+  # the mass) no longer takes most of the loss, and the collapse starts faster (C4 seeds 0-4: mean IoU 70.x % against
+  # 67.6 % over seeds 0, 3, 4 of the plain mean; p = 1 collapses faster still but its deposits drift: 66.6 %; README)
+  mass_power: 0.5
 data:
   collocation_region: labels
   # every point is material: a quarter of data_free's points (which mostly sample where the flow might go)
