@@ -324,18 +324,20 @@ def test_mass_power_weights_each_label_by_its_initial_depth():
     from avalanche_pinn.models.pinn_module import PINNModule
 
     cfg = compose(["experiment=lagrangian", "model.width=8", "model.depth=2", "model.output_init=xavier"])
+    assert cfg.loss.mass_power == 0.5  # the preset's value
     scene = build_scene(cfg.case)
-    plain = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10)
-    cfg.loss.mass_power = 1.0
     weighted = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10)
-    weighted.load_state_dict(plain.state_dict())
+    cfg.loss.mass_power = 0.0
+    plain = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10)
+    plain.load_state_dict(weighted.state_dict())
     gen = torch.Generator().manual_seed(0)
     X, Y = plain.net.labels.sample(300, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen))
     coords = torch.stack([X, Y, 0.1 * torch.rand(300, generator=gen)], 1)
     pointwise = plain._pde_pointwise(coords).detach()
     h0 = scene.initial_depth(X, Y, edge_width=cfg.model.hard_ic_edge_width)
     assert float(plain._pde_loss(coords)) == pytest.approx(float(pointwise.mean()), rel=1e-6)
-    assert float(weighted._pde_loss(coords)) == pytest.approx(float((pointwise * h0 / scene.H0).mean()), rel=1e-5)
+    assert float(weighted._pde_loss(coords)) == pytest.approx(float((pointwise * (h0 / scene.H0).sqrt()).mean()),
+                                                              rel=1e-5)
 
 
 def test_strip_release_term_has_the_parabola_derivatives():

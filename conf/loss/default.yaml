@@ -17,4 +17,5 @@ late_weight: 1.0
 late_time: 0.3
 # model.frame=lagrangian: each label's squared residual weighted (h0(X) / H0)^p, so columns count by their mass
 # (p = 1) rather than by their area in label space (0: off); the smoothed rim's thin tail is 40 % of a pile's labels
+# and 8 % of its mass. experiment=lagrangian uses p = 0.5 (README)
 mass_power: 0.0
