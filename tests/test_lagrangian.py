@@ -258,6 +258,7 @@ def test_lagrangian_preset_composes_on_every_2d_scene(case):
     (["model.frame=lagrange"], "frame"),
     (["data.label_density=volume"], "label_density"),
     (["model.mirror_y=yes"], "mirror_y"),
+    (["model.mirror_y=true", "case.y_min=-0.3"], "not centred"),
 ])
 def test_lagrangian_config_rejects_what_it_cannot_honour(overrides, message):
     with pytest.raises(ConfigError, match=message):

@@ -319,6 +319,10 @@ def _lagrangian_consistent(c: dict) -> None:
     _require(kind in ("pile2d", "strip2d"), f"model.frame=lagrangian needs a 2D scene, got case.kind={kind!r}")
     _require(float(c["loss"]["w_data"]) == 0,
              "model.frame=lagrangian has no Eulerian depth to fit deposit data to: set loss.w_data=0")
+    if c["model"].get("mirror_y", False):
+        middle = (float(c["case"]["y_min"]) + float(c["case"]["y_max"])) / 2
+        _require(abs(middle - float(c["case"].get("y_c_m", 0.0))) < 1e-12,
+                 "model.mirror_y needs a scene mirror-symmetric about y = y_c: the domain's y range is not centred on it")
     _require(kind != "pile2d" or float(c["model"].get("hard_ic_edge_width", 0.0)) > 0,
              "model.frame=lagrangian on a pile needs model.hard_ic_edge_width > 0 (the sharp wall has no pressure gradient)")
 
