@@ -112,7 +112,7 @@ RUNS = {
         seeds("s11_mp1proj", 4),
     "lagrangian loss.mass_power=1 loss.late_weight=3 (seed 4)": seeds("s11_mp1lw3", 4),
     "lagrangian trainer.lbfgs_steps=300 optim.lbfgs_resample_every=100 (seed 0)": seeds("s11_lbfgs", 0),
-    "lagrangian model.late_map_start=0.15 (commit 5f7f297, removed; seed 0)": seeds("s11_late15", 0),
+    # model.late_map_start=0.15 (commit 5f7f297, removed) is in lagrangian_summary.csv only: its checkpoint needs that code
 }
 KEEP = ("train_time_s", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min", "volume_ratio_final",
         "area_excess_pct", "mean_speed_peak_m_s")
