@@ -116,7 +116,7 @@ def _inverse(x, y, t, iterations=40):
 def test_flow_map_residual_is_the_eulerian_momentum_residual_per_unit_mass(friction_law, velocity_smoothing):
     """h = h0 / J and U = Phi_t of a known nonlinear map, written as Eulerian fields (by inverting the map) and put
     through sh2d's residuals: R_x / (h g), R_y / (h g) equal the Lagrangian residual, and R_mass = 0. Both friction
-    laws; the wide projection (w_U = 3 m/s) puts points on both sides of the friction disc."""
+    laws; the projection at two widths w_U."""
     scene = _c4()
     consts = sh2d.Constants2D.from_scene(scene, velocity_smoothing=velocity_smoothing, shear_smoothing=1e-2,
                                          friction_law=friction_law)
