@@ -27,7 +27,7 @@ import math
 import torch
 
 from .sh1d import smooth_sign
-from .sh2d import Constants2D, basal_direction
+from .sh2d import Constants2D, basal_direction, coulomb_natural_map
 
 
 def flow_map_residuals(phi_d: torch.Tensor, phi_dd: torch.Tensor, h0: torch.Tensor, h0_X: torch.Tensor,
@@ -59,11 +59,7 @@ def flow_map_residuals(phi_d: torch.Tensor, phi_dd: torch.Tensor, h0: torch.Tens
     need_x = c.g_x - c.g_z * h_x - internal * smooth_sign(u_y, c.shear_smoothing) * h_y - a_x
     need_y = c.g_y - c.g_z * h_y - internal * smooth_sign(v_x, c.shear_smoothing) * h_x - a_y
     if c.friction_law == "projection":  # sh2d's natural-map form per unit mass (r = g_z tan(delta)): rest is exact
-        stiffness = basal / c.velocity_smoothing
-        p_x, p_y = need_x + stiffness * u, need_y + stiffness * v
-        norm = torch.sqrt((p_x * p_x + p_y * p_y).clamp_min(1e-36))
-        scale = basal / torch.maximum(norm, torch.full_like(norm, basal))
-        r_x, r_y = -(need_x - scale * p_x), -(need_y - scale * p_y)
+        r_x, r_y = coulomb_natural_map(need_x, need_y, u, v, basal, c.velocity_smoothing)
     else:
         dir_x, dir_y = basal_direction(u, v, c)
         r_x, r_y = basal * dir_x - need_x, basal * dir_y - need_y

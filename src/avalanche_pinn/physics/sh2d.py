@@ -98,19 +98,23 @@ def sources(f: Fields2D, c: Constants2D) -> tuple[torch.Tensor, torch.Tensor]:
     return d_x - dir_x * basal, d_y - dir_y * basal
 
 
-def coulomb_projection_residuals(f: Fields2D, c: Constants2D, balance_x: torch.Tensor, balance_y: torch.Tensor
-                                 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """-(F - P_r(F + (r / w_U) U)) with F = driving force - balance_{x,y}, balance = (hU)_t + div flux."""
-    r = basal_limit(f, c)
-    d_x, d_y = driving_forces(f, c)
-    f_x, f_y = d_x - balance_x, d_y - balance_y
-    stiffness = r / c.velocity_smoothing
-    a_x, a_y = f_x + stiffness * f.u, f_y + stiffness * f.v
+def coulomb_natural_map(f_x: torch.Tensor, f_y: torch.Tensor, u: torch.Tensor, v: torch.Tensor, r,
+                        velocity_smoothing: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """-(F - P_r(F + (r / w_U) U)): F the friction force the balance needs, r its limit (a tensor or a number)."""
+    stiffness = r / velocity_smoothing
+    a_x, a_y = f_x + stiffness * u, f_y + stiffness * v
     # the floor keeps sqrt's gradient finite at a = 0 (dry and at rest), where r = 0 too
     norm = torch.sqrt((a_x * a_x + a_y * a_y).clamp_min(1e-36))
     # P_r(a) = a r / max(|a|, r): no division by |a| inside the disc
-    scale = r / torch.maximum(norm, r)
+    scale = r / torch.maximum(norm, torch.as_tensor(r, dtype=norm.dtype, device=norm.device))
     return -(f_x - scale * a_x), -(f_y - scale * a_y)
+
+
+def coulomb_projection_residuals(f: Fields2D, c: Constants2D, balance_x: torch.Tensor, balance_y: torch.Tensor
+                                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """coulomb_natural_map with F = driving force - balance_{x,y}, balance = (hU)_t + div flux, r = h g_z tan(delta)."""
+    d_x, d_y = driving_forces(f, c)
+    return coulomb_natural_map(d_x - balance_x, d_y - balance_y, f.u, f.v, basal_limit(f, c), c.velocity_smoothing)
 
 
 def flux_divergences(f: Fields2D, c: Constants2D) -> dict[str, torch.Tensor]:
