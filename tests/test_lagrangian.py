@@ -259,6 +259,10 @@ def test_lagrangian_preset_composes_on_every_2d_scene(case):
     (["data.label_density=volume"], "label_density"),
     (["model.mirror_y=yes"], "mirror_y"),
     (["model.mirror_y=true", "case.y_min=-0.3"], "not centred"),
+    (["loss.w_momentum=1"], "label_time_groups > 0"),
+    (["data.label_time_groups=3"], "even multiple"),
+    (["data.label_time_groups=50", "data.label_density=mass"], "label_density=area"),
+    (["data.label_time_groups=-1"], "label_time_groups"),
 ])
 def test_lagrangian_config_rejects_what_it_cannot_honour(overrides, message):
     with pytest.raises(ConfigError, match=message):
@@ -268,6 +272,12 @@ def test_lagrangian_config_rejects_what_it_cannot_honour(overrides, message):
 def test_mirror_y_needs_the_lagrangian_frame():
     with pytest.raises(ConfigError, match="mirror_y"):
         validate(compose(["experiment=data_free", "model.mirror_y=true"]))
+
+
+@pytest.mark.parametrize("overrides", [["data.label_time_groups=50"], ["loss.w_momentum=1"]])
+def test_moment_loss_and_label_groups_need_the_lagrangian_frame(overrides):
+    with pytest.raises(ConfigError, match="model.frame=lagrangian"):
+        validate(compose(["experiment=data_free", *overrides]))
 
 
 def test_label_collocation_needs_the_lagrangian_frame():
@@ -354,3 +364,89 @@ def test_strip_release_term_has_the_parabola_derivatives():
     assert torch.allclose(r0["x_momentum"], torch.full_like(X, -consts.g_x / g), atol=1e-9)
     jet = net._jet(torch.stack([X, Y, torch.full_like(X, 0.003)], 1), (0, 1, 2), PAIRS_3D)
     assert torch.isfinite(jet.dd).all() and float(jet.dd[:, :, 1].abs().max()) == 0.0  # nothing moves across
+
+
+@pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
+def test_stratified_label_groups_are_mirror_pairs_one_per_cell(case):
+    """Each group's first half has one label in each equal-area cell of half the region (a pile: rings equal in r^2 by
+    sectors of the upper half disc; a strip: a grid over x <= x_c) and its second half is the first mirrored through
+    the centre (a strip: about x = x_c)."""
+    scene = build_scene(compose([f"case={case}"]).case)
+    region = LabelRegion(scene, 0.005 if scene.kind == "pile2d" else 0.0)
+    gen = torch.Generator().manual_seed(3)
+    groups, per_group = 4, 120
+    X, Y = region.sample_stratified(groups, per_group, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen))
+    assert X.shape == (groups * per_group,)
+    dX, dY = (X - scene.x_c).reshape(groups, 2, -1), (Y - scene.y_c).reshape(groups, 2, -1)
+    assert torch.allclose(dX[:, 1], -dX[:, 0])
+    if scene.kind == "pile2d":
+        assert torch.allclose(dY[:, 1], -dY[:, 0])
+        assert float((dX**2 + dY**2).max()) <= region.radius**2 * (1 + 1e-6)
+        assert float(dY[:, 0].min()) >= 0  # the first half in the upper half disc
+        k_r = round(math.sqrt(60 / (2 * math.pi)))
+        k_a = 60 // k_r
+        ring = ((dX[:, 0]**2 + dY[:, 0]**2) / region.radius**2 * k_r).floor()
+        sector = (torch.atan2(dY[:, 0], dX[:, 0]) / math.pi * k_a).floor().clamp(max=k_a - 1)
+        for g in range(groups):
+            cells = {(int(a), int(b)) for a, b in zip(ring[g, :k_r * k_a], sector[g, :k_r * k_a])}
+            assert len(cells) == k_r * k_a
+    else:
+        assert torch.allclose(dY[:, 1], dY[:, 0])
+        assert float(dX[:, 0].max()) <= 0 and float(dX[:, 0].min()) >= -scene.R0
+        assert float(Y.min()) >= scene.y_min and float(Y.max()) <= scene.y_max
+
+
+def test_grouped_collocation_shares_one_time_per_group():
+    from avalanche_pinn.pipeline import build_datamodule
+
+    cfg = compose(["experiment=lagrangian", "data.label_time_groups=50"])
+    validate(cfg)
+    dm = build_datamodule(cfg, build_scene(cfg.case), None, None)
+    dm.generator = torch.Generator().manual_seed(0)
+    points = dm.sample_collocation()
+    assert points.shape == (cfg.data.n_collocation, 3)
+    times = points[:, 2].reshape(50, -1)
+    assert torch.equal(times, times[:, :1].expand_as(times)) and len(torch.unique(times[:, 0])) == 50
+    assert float(times.min()) >= 0 and float(times.max()) <= build_scene(cfg.case).t_max
+
+
+def test_moment_loss_at_rest_is_gravity_and_the_pressure_integral():
+    """A map at rest (Phi = X: no release term, a zero last layer) at t = 0: R = (g_z grad h0 - g_vec) / g. Over the
+    mass the pressure integrates to zero, so each group's zeroth moment is exactly -g_x / g (the mirror pairs
+    cancel it pair by pair), and the first moment is the pressure's virial, int h0 (X - X_bar)_a g_z d_b h0 =
+    -delta_ab g_z / 2 int h0^2 (by parts), over V l: both against a fine polar quadrature of h0."""
+    from avalanche_pinn.models.pinn_module import PINNModule
+
+    cfg = compose(["experiment=lagrangian", "model.width=8", "model.depth=2", "model.release_time=0",
+                   "loss.w_momentum=1", "data.label_time_groups=20"])
+    scene = build_scene(cfg.case)
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10).double()
+    module.label_time_groups = 20
+    gen = torch.Generator().manual_seed(4)
+    X, Y = module.net.labels.sample_stratified(20, 2000, lambda n, lo, hi: lo + (hi - lo) * torch.rand(
+        n, generator=gen, dtype=torch.float64))
+    coords = torch.stack([X, Y, torch.zeros_like(X)], 1)
+    residuals, positions = module.net.residuals(coords, module.constants, with_positions=True)
+    assert torch.equal(positions, coords[:, :2])
+    c = module.constants
+    g = math.sqrt(c.g_x**2 + c.g_y**2 + c.g_z**2)
+    h0 = scene.initial_depth(X, Y, edge_width=cfg.model.hard_ic_edge_width).reshape(20, -1)
+    mass = h0 / h0.sum(1, keepdim=True)
+    zeroth = (mass * residuals["x_momentum"].reshape(20, -1)).sum(1)
+    assert torch.allclose(zeroth, torch.full_like(zeroth, -c.g_x / g), atol=1e-9)
+    # the quadrature: h0 depends on r only
+    radius = module.net.labels.radius
+    r = (torch.arange(200000, dtype=torch.float64) + 0.5) * radius / 200000
+    depth = scene.initial_depth(scene.x_c + r, torch.full_like(r, scene.y_c), edge_width=cfg.model.hard_ic_edge_width)
+    dr = radius / 200000
+    volume = float((depth * 2 * math.pi * r).sum() * dr)
+    gyration = math.sqrt(float((depth * r**2 * 2 * math.pi * r).sum() * dr) / volume)
+    virial = -c.g_z / g / 2 * float((depth**2 * 2 * math.pi * r).sum() * dr) / (volume * gyration)
+    expected = (c.g_x / g) ** 2 + 2 * virial**2
+    assert float(module._moment_loss(residuals, positions, coords).detach()) == pytest.approx(expected, rel=0.02)
+    # the term is in the module's loss, beside the pointwise one, from one evaluation of the residuals
+    from types import SimpleNamespace
+
+    terms = module.loss_terms(SimpleNamespace(collocation=coords))
+    assert set(terms) == {"pde", "momentum"}
+    assert float(terms["momentum"]) == pytest.approx(float(module._moment_loss(residuals, positions, coords)), rel=1e-9)

@@ -20,6 +20,9 @@ collocation_region: domain
 # labels: how they are drawn over the initial mass: area (uniform in label space) | mass (density h0 / V0, by rejection:
 # no points spent on the smoothed rim's thin tail, 40 % of a pile's area and 8 % of its mass)
 label_density: area
+# labels: > 0 draws them as this many groups, a group's points at one time and stratified over the mass (equal-area
+# cells), so integrals over the mass at that time are well estimated (loss.w_momentum needs it; 0: independent draws)
+label_time_groups: 0
 envelope_fraction: 0.9
 envelope_margin_m: 0.02
 # 2D: share of IC points drawn in a box of +-2 R0 around the initial mass (0: uniform, the paper)

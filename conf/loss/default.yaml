@@ -19,3 +19,7 @@ late_time: 0.3
 # (p = 1) rather than by their area in label space (0: off); the smoothed rim's thin tail is 40 % of a pile's labels
 # and 8 % of its mass. experiment=lagrangian uses p = 0.5 (README)
 mass_power: 0.0
+# model.frame=lagrangian: weight of the residual's moments over the whole mass at each label group's time (needs
+# data.label_time_groups): the total momentum's balance and the spreading's, which a pointwise mean square lets drift
+# (0: off; models/pinn_module._moment_loss, README)
+w_momentum: 0.0

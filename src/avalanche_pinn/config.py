@@ -100,6 +100,7 @@ class DataConfig:
     obs_per_profile: int | None = None
     collocation_region: str = "domain"
     label_density: str = "area"
+    label_time_groups: int = 0
     envelope_fraction: float = 0.9
     envelope_margin_m: float = 0.02
     ic_focus_fraction: float = 0.0
@@ -119,6 +120,11 @@ class DataConfig:
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.residual_k > 0 or self.residual_c > 0, "data.residual_k and data.residual_c cannot both be 0")
         _require(self.label_density in ("area", "mass"), f"data.label_density={self.label_density!r}: expected area|mass")
+        _number("data", "label_time_groups", self.label_time_groups, int)
+        _require(self.label_time_groups >= 0, f"data.label_time_groups={self.label_time_groups} must be >= 0 (0: off)")
+        _require(self.label_time_groups == 0 or self.n_collocation % (2 * self.label_time_groups) == 0,
+                 f"data.n_collocation={self.n_collocation} must be an even multiple of data.label_time_groups="
+                 f"{self.label_time_groups} (each group's labels come in mirror pairs)")
         _require(self.collocation_region in ("domain", "envelope", "kinematic", "labels"),
                  f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic|labels")
         for k in ("envelope_fraction", "ic_focus_fraction"):
@@ -155,6 +161,7 @@ class LossConfig:
     late_weight: float = 1.0
     late_time: float = 0.3
     mass_power: float = 0.0
+    w_momentum: float = 0.0
 
     def __post_init__(self):
         _require(isinstance(self.volume_within_reach, bool),
@@ -313,8 +320,16 @@ def _lagrangian_consistent(c: dict) -> None:
     _require(lagrangian or not c["model"].get("mirror_y", False),
              "model.mirror_y is built into the Lagrangian flow map: it needs model.frame=lagrangian")
     _require(lagrangian == labels, "data.collocation_region=labels goes with model.frame=lagrangian (and only with it)")
+    groups = int(c["data"].get("label_time_groups", 0))
+    _require(lagrangian or (groups == 0 and float(c["loss"].get("w_momentum", 0.0)) == 0),
+             "data.label_time_groups and loss.w_momentum are for model.frame=lagrangian")
     if not lagrangian:
         return
+    _require(float(c["loss"].get("w_momentum", 0.0)) == 0 or groups > 0,
+             "loss.w_momentum needs data.label_time_groups > 0 (the residual is integrated over each group's labels)")
+    _require(groups == 0 or (c["data"].get("label_density", "area") == "area" and int(c["data"].get("residual_pool", 0)) == 0),
+             "data.label_time_groups draws stratified labels uniform in area: it needs data.label_density=area and "
+             "data.residual_pool=0")
     kind = c["case"].get("kind")
     _require(kind in ("pile2d", "strip2d"), f"model.frame=lagrangian needs a 2D scene, got case.kind={kind!r}")
     _require(float(c["loss"]["w_data"]) == 0,

@@ -133,6 +133,7 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
     if lagrangian:
         datamodule.labels = LabelRegion(scene, float(cfg.model.hard_ic_edge_width) if scene.kind == "pile2d" else 0.0,
                                         str(cfg.data.get("label_density", "area")))
+        datamodule.label_time_groups = int(cfg.data.get("label_time_groups", 0))
     elif scene.dimension == 2 and cfg.data.collocation_region != "domain":
         margin = float(cfg.data.envelope_margin_m)
         datamodule.envelope = (SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold, margin)
@@ -186,6 +187,7 @@ def load_run(run_dir: str | Path) -> tuple[DictConfig, PINNModule, PointsDataMod
                                       weights_only=False)["state_dict"])
     if scene.dimension == 2:
         module.volume_cell_area = datamodule.volume_cell_area
+    module.label_time_groups = datamodule.label_time_groups
     return cfg, module, datamodule
 
 

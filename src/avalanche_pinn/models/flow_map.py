@@ -57,6 +57,41 @@ class LabelRegion:
         labels = torch.cat(kept)[:n]
         return [labels[:, 0], labels[:, 1]]
 
+    def sample_stratified(self, groups: int, per_group: int, uniform) -> list[torch.Tensor]:
+        """groups x per_group labels (group-major), each group stratified and antithetic over the region: one label
+        uniform in each of k_r x k_a equal-area cells of one half (a pile: rings equal in r^2 by sectors of a half
+        disc; a strip: a grid over x <= x_c; the few left over uniform over the half), each with its mirror image
+        through the centre (a strip: about x = x_c). A group's mass-weighted mean of a field then estimates the integral
+        over the whole mass far better than independent draws: the pressure's +-20 g at opposite sides of the rim
+        cancel pair by pair (exactly at t = 0, h0 being symmetric)."""
+        sc = self.scene
+        if per_group % 2:
+            raise ValueError(f"stratified label groups pair each label with its mirror: {per_group} per group is odd")
+        half = per_group // 2
+        if sc.kind == "pile2d":  # cells about square at the rim: radial width R / (2 k_r), arc pi R / k_a
+            k_r = max(1, round(math.sqrt(half / (2 * math.pi))))
+        else:
+            k_r = max(1, round(math.sqrt(half * sc.R0 / (self.upper[1] - self.lower[1]))))
+        k_a = max(1, half // k_r)
+        cells = k_r * k_a
+        a, b = uniform(groups * half, 0.0, 1.0), uniform(groups * half, 0.0, 1.0)
+        i = torch.arange(k_r, device=a.device).repeat_interleave(k_a)  # each label's cell; the few left over: anywhere
+        j = torch.arange(k_a, device=a.device).repeat(k_r)
+        i = torch.cat([i.float(), torch.zeros(half - cells, device=a.device)]).repeat(groups)
+        j = torch.cat([j.float(), torch.zeros(half - cells, device=a.device)]).repeat(groups)
+        span_i = torch.cat([torch.ones(cells), torch.full((half - cells,), float(k_r))]).to(a.device).repeat(groups)
+        span_j = torch.cat([torch.ones(cells), torch.full((half - cells,), float(k_a))]).to(a.device).repeat(groups)
+        a, b = (i + span_i * a) / k_r, (j + span_j * b) / k_a  # in [0, 1): one per cell, the rest over the half
+        if sc.kind == "pile2d":
+            radius, angle = self.radius * a.sqrt(), math.pi * b
+            dX, dY = radius * torch.cos(angle), radius * torch.sin(angle)
+        else:
+            dX, dY = -sc.R0 * a, self.lower[1] + (self.upper[1] - self.lower[1]) * b - sc.y_c
+        mirror_dY = -dY if sc.kind == "pile2d" else dY
+        X = torch.cat([dX.reshape(groups, half), -dX.reshape(groups, half)], 1) + sc.x_c
+        Y = torch.cat([dY.reshape(groups, half), mirror_dY.reshape(groups, half)], 1) + sc.y_c
+        return [X.reshape(-1), Y.reshape(-1)]
+
     def _uniform_labels(self, n: int, uniform) -> list[torch.Tensor]:
         sc = self.scene
         if sc.kind == "pile2d":
@@ -197,10 +232,12 @@ class FlowMapNetwork(nn.Module):
                                                                 self.edge_width, order))
         return self._h0_cache[2]
 
-    def residuals(self, coords: torch.Tensor, constants) -> dict[str, torch.Tensor]:
+    def residuals(self, coords: torch.Tensor, constants, with_positions: bool = False):
+        """flow_map_residuals at coords; with_positions: also the positions Phi (N, 2), as (residuals, positions)."""
         jet = self._jet(coords, (0, 1, 2), PAIRS_3D)
         h0, (h0_X, h0_Y), _ = self._h0_derivatives(coords, order=3 if self.release_time > 0 else 1)
-        return flow_map_residuals(jet.d, jet.dd, h0, h0_X, h0_Y, constants, self.jacobian_floor)
+        residuals = flow_map_residuals(jet.d, jet.dd, h0, h0_X, h0_Y, constants, self.jacobian_floor)
+        return (residuals, jet.value) if with_positions else residuals
 
     def n_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)

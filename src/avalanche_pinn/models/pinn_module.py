@@ -79,6 +79,10 @@ class PINNModule(L.LightningModule):
                                                     str(physics_cfg.get("friction_law", "regularized")),
                                                     float(physics_cfg.get("depth_floor", 0.0)))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
+        # Lagrangian frame: the residual's moments over the mass at each label group's time (see _moment_loss); the
+        # datamodule's group count is copied at fit start (or by pipeline.load_run)
+        self.weights["momentum"] = float(loss_cfg.get("w_momentum", 0.0)) if self.lagrangian else 0.0
+        self.label_time_groups = 0
         # 2D: the volume term counts only the depth inside the front-speed bound (data/envelope.py) plus a margin
         self.volume_within_reach = bool(loss_cfg.get("volume_within_reach", False)) and scene.dimension == 2
         self.volume_reach_margin = 0.02
@@ -115,9 +119,9 @@ class PINNModule(L.LightningModule):
     # -- loss -----------------------------------------------------------------------------------------------
     def active_terms(self, points) -> list[str]:
         if self.lagrangian:  # IC exact, no boundary, volume conserved, no Eulerian depth to fit data to
-            return ["pde"] if self.weights["pde"] > 0 else []
+            return [k for k in ("pde", "momentum") if self.weights[k] > 0]
         present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None, "data": points.data is not None,
-                   "volume": points.volume is not None}
+                   "volume": points.volume is not None, "momentum": False}
         return [k for k, w in self.weights.items() if w > 0 and present[k]]
 
     def residuals(self, coords: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -143,13 +147,16 @@ class PINNModule(L.LightningModule):
         with torch.no_grad() if self.strategy == "forward" else torch.enable_grad():
             return self._pde_pointwise(coords).detach()
 
-    def _pde_loss(self, coords: torch.Tensor, plain_mean: bool = False) -> torch.Tensor:
-        pointwise_fn = self._pde_pointwise
-        if self.compile:
-            if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
-                self._compiled_pde = torch.compile(self._pde_pointwise)
-            pointwise_fn = self._compiled_pde
-        pointwise = pointwise_fn(coords)
+    def _pde_loss(self, coords: torch.Tensor, plain_mean: bool = False,
+                  pointwise: torch.Tensor | None = None) -> torch.Tensor:
+        """The mean squared residual at coords (weighted as configured); `pointwise`: its squares, if computed."""
+        if pointwise is None:
+            pointwise_fn = self._pde_pointwise
+            if self.compile:
+                if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
+                    self._compiled_pde = torch.compile(self._pde_pointwise)
+                pointwise_fn = self._compiled_pde
+            pointwise = pointwise_fn(coords)
         if self.mass_power > 0:
             h0 = self.net._h0_derivatives(coords, order=1)[0]
             pointwise = pointwise * (h0 / self.scene.H0).clamp_min(0.0).pow(self.mass_power)
@@ -172,8 +179,13 @@ class PINNModule(L.LightningModule):
         terms: dict[str, torch.Tensor] = {}
         active = self.active_terms(points)
         outputs = self.net.outputs
+        pointwise = None
+        if "momentum" in active:  # one jet for both terms
+            residuals, positions = self.net.residuals(points.collocation, self.constants, with_positions=True)
+            terms["momentum"] = self._moment_loss(residuals, positions, points.collocation)
+            pointwise = sum(r.square() for r in residuals.values())
         if "pde" in active:
-            terms["pde"] = self._pde_loss(points.collocation, plain_mean)
+            terms["pde"] = self._pde_loss(points.collocation, plain_mean, pointwise)
         if "ic" in active:
             out = self.net(points.ic)
             # h = h0 and the material at rest; a velocity output's target is 0
@@ -201,6 +213,29 @@ class PINNModule(L.LightningModule):
             terms["volume"] = ((volume - self.initial_volume) / self.initial_volume).square().mean()
         return terms
 
+    def _moment_loss(self, residuals: dict[str, torch.Tensor], positions: torch.Tensor,
+                     coords: torch.Tensor) -> torch.Tensor:
+        """The momentum residual R (in g) integrated over the whole mass at each label group's time against the test
+        functions 1 and x - x_bar (a weak form with global linear test functions), squared and averaged over the
+        groups:  |int h0 R dX / V|^2 + sum_ab (int h0 (x - x_bar)_a R_b dX / (V l))^2,  l the mass's radius of
+        gyration. The zeroth moment is the balance of the total momentum (the pressure integrates to zero over the
+        mass), the first the spreading's and the drift's. Why: the pointwise loss can fall while R keeps one sign over
+        the whole mass (C4: the mass-weighted mean of R_x -0.15 to -0.19 g over 0.05-0.15 s, the first moment ~90 % coherent late
+        (the deposit contracts inward); README), an error that moves the whole deposit and that the mean square
+        barely prices. The positions (the test functions) are not differentiated."""
+        groups = self.label_time_groups
+        if groups <= 0:
+            raise RuntimeError("loss.w_momentum needs data.label_time_groups (copied at fit start, or by pipeline.load_run)")
+        h0 = self.net._h0_derivatives(coords, order=1)[0].reshape(groups, -1)
+        mass = h0 / h0.sum(1, keepdim=True)  # labels uniform in area: a label's share of the mass
+        residual = torch.stack([residuals["x_momentum"], residuals["y_momentum"]], -1).reshape(groups, -1, 2)
+        pos = positions.detach().reshape(groups, -1, 2)
+        offset = pos - (mass[..., None] * pos).sum(1, keepdim=True)
+        gyration = (mass * offset.square().sum(-1)).sum(1).sqrt().clamp_min(1e-9)
+        zeroth = (mass[..., None] * residual).sum(1)  # (groups, 2)
+        first = torch.einsum("gn,gna,gnb->gab", mass, offset, residual) / gyration[:, None, None]  # (groups, 2, 2)
+        return zeroth.square().sum(-1).mean() + first.square().sum((-2, -1)).mean()
+
     def _inside_reach(self, volume_points: torch.Tensor) -> torch.Tensor:
         """(n_times, n_cells) mask of the volume points inside the front-speed bound + margin; recomputed only when
         the points are (they change at a resample)."""
@@ -221,6 +256,7 @@ class PINNModule(L.LightningModule):
         self.trainer.datamodule.to_device(self.device)
         if self.scene.dimension == 2:  # the volume term's quadrature weight
             self.volume_cell_area = self.trainer.datamodule.volume_cell_area
+        self.label_time_groups = self.trainer.datamodule.label_time_groups
         if self.trainer.datamodule.residual_pool:  # residual-based resampling scores candidates with this network
             self.trainer.datamodule.residual_fn = self.squared_residual
 
