@@ -1,6 +1,6 @@
 """Assemble benchmarks/results/lagrangian_summary.csv: the Lagrangian frame (experiment=lagrangian) on every 2D scene.
 
-Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (session 11: s11_) with one
+Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (sessions 11, 12: s11_, s12_) with one
 torch thread, two side by side (README "2D in the Lagrangian frame"). outputs/ is not in git: a run folder that is
 gone keeps its row from the CSV already written. Usage (from the repository root): python -m benchmarks.collect_lagrangian
 """
@@ -40,6 +40,13 @@ RUNS = [
     ("c4", "outputs/s11_mp05/seed2", "loss.mass_power=0.5 (the preset's value since session 11)"),
     ("c4", "outputs/s11_mp05/seed3", "loss.mass_power=0.5 (the preset's value since session 11)"),
     ("c4", "outputs/s11_mp05/seed4", "loss.mass_power=0.5 (the preset's value since session 11)"),
+    # session 12 (outputs/s12_<name>/seedS; the preset is session 11's)
+    ("pseudo2d_20", "outputs/s12_s20/seed0", ""),
+    ("c4", "outputs/s12_mom10/seed0", "loss.w_momentum=10 data.label_time_groups=50"),
+    ("c4", "outputs/s12_mom3/seed0", "loss.w_momentum=3 data.label_time_groups=50"),
+    ("c4", "outputs/s12_proj/seed0", "physics.friction_law=projection physics.velocity_smoothing=0.02"),
+    ("c4", "outputs/s12_edge10/seed0", "model.hard_ic_edge_width=0.01"),
+    ("c4", "outputs/s12_edge10/seed3", "model.hard_ic_edge_width=0.01"),
 ]
 KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min",
         "volume_ratio_final", "volume_ratio_max", "area_excess_pct", "mean_speed_peak_m_s", "mean_speed_ref_peak_m_s",

@@ -301,6 +301,14 @@ def test_tiny_lagrangian_run_conserves_volume_and_writes_every_output(tmp_path):
     assert set(k for k in metrics if k.startswith("holdout_loss_")) == {"holdout_loss_pde"}
     fields = np.load(tmp_path / "fields.npz")
     assert fields["h"].shape[1:] == (60, 40) and (fields["h"] >= 0).all() and np.isfinite(fields["u"]).all()
+    # the residual over the whole mass at each snapshot: a mass-weighted mean, so its square cannot exceed the
+    # mass-weighted mean square (Jensen)
+    import pandas as pd
+
+    moments = pd.read_csv(tmp_path / "residual_moments.csv")
+    assert np.allclose(moments["t"], fields["t"]) and np.isfinite(moments.to_numpy()).all()
+    assert (moments.mean_rx_g**2 + moments.mean_ry_g**2 <= moments.mean_square_g2 * (1 + 1e-6)).all()
+    assert metrics["residual_moment_rms_g"] > 0
     # the run rebuilt from its config and checkpoint (pipeline.load_run) scores the same held-out loss
     from omegaconf import OmegaConf
 
@@ -450,3 +458,19 @@ def test_moment_loss_at_rest_is_gravity_and_the_pressure_integral():
     terms = module.loss_terms(SimpleNamespace(collocation=coords))
     assert set(terms) == {"pde", "momentum"}
     assert float(terms["momentum"]) == pytest.approx(float(module._moment_loss(residuals, positions, coords)), rel=1e-9)
+
+
+def test_residual_moments_over_time_at_release_are_gravity_alone():
+    """With the release term and a network at rest, R = -g_x / g at every label at t = 0 (see above): the lattice's
+    mass-weighted mean is that, and the first moment vanishes (the offsets from the centre of mass average to zero);
+    later the pressure is no longer balanced and the moments move."""
+    scene = _c4()
+    consts = sh2d.Constants2D.from_scene(scene)
+    net = FlowMapNetwork(scene, 8, 2, 0.02, 0.01, 0.005, release_time=0.004).double()
+    moments = net.residual_moments_over_time(np.array([0.0, 0.01]), consts, spacing=0.004)
+    assert moments["mean_rx_g"][0] == pytest.approx(-math.sin(math.radians(15.0)), abs=1e-9)
+    assert moments["mean_ry_g"][0] == pytest.approx(0.0, abs=1e-9)
+    for k in ("first_xx_g", "first_xy_g", "first_yx_g", "first_yy_g"):
+        assert moments[k][0] == pytest.approx(0.0, abs=1e-9)
+    assert moments["mean_square_g2"][0] == pytest.approx(math.sin(math.radians(15.0)) ** 2, rel=1e-9)
+    assert abs(moments["first_xx_g"][1]) > 1e-3  # 10 ms on, the unbalanced pressure spreads the pile

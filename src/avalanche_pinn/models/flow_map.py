@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..physics.lagrangian2d import flow_map_residuals
+from ..physics.lagrangian2d import flow_map_residuals, residual_moments
 from .jet import PAIRS_3D, Jet, function_of, mlp_jet, variable
 
 LABEL_MARGIN = 3.0  # the label disc reaches R0 + 3 w: beyond it h0 < H0 e^-6 / 2
@@ -238,6 +238,39 @@ class FlowMapNetwork(nn.Module):
         h0, (h0_X, h0_Y), _ = self._h0_derivatives(coords, order=3 if self.release_time > 0 else 1)
         residuals = flow_map_residuals(jet.d, jet.dd, h0, h0_X, h0_Y, constants, self.jacobian_floor)
         return (residuals, jet.value) if with_positions else residuals
+
+    def residual_moments_over_time(self, times: np.ndarray, constants, spacing: float,
+                                   chunk: int = 8192) -> dict[str, np.ndarray]:
+        """The momentum residual over the whole mass at each time (physics/lagrangian2d.residual_moments) on a lattice
+        of labels of the given spacing, each weighted by its mass h0 dA: mean_rx_g, mean_ry_g (the total momentum's
+        balance), first_xx_g ... first_yy_g (the spread's and the drift's), mean_square_g2 (the pointwise loss
+        weighted by mass). A label whose residual is not finite (the pile's exact centre, where the smoothed h0's
+        Hessian is singular) is left out. The columns of residual_moments.csv."""
+        param = next(self.parameters())
+        X, Y = self.labels.lattice(spacing)
+        labels = torch.as_tensor(np.stack([X, Y], 1), dtype=param.dtype, device=param.device)
+        names = ("mean_rx_g", "mean_ry_g", "first_xx_g", "first_xy_g", "first_yx_g", "first_yy_g", "mean_square_g2")
+        out = {"t": np.asarray(times, dtype=float), **{k: np.zeros(len(times)) for k in names}}
+        with torch.no_grad():
+            for k, time in enumerate(times):
+                residual, positions = [], []
+                for part in labels.split(chunk):
+                    coords = torch.cat([part, torch.full_like(part[:, :1], float(time))], 1)
+                    res, pos = self.residuals(coords, constants, with_positions=True)
+                    residual.append(torch.stack([res["x_momentum"], res["y_momentum"]], -1))
+                    positions.append(pos)
+                residual, positions = torch.cat(residual), torch.cat(positions)
+                h0 = self.initial_depth(labels[:, 0], labels[:, 1])[0]
+                ok = torch.isfinite(residual).all(-1)
+                mass = torch.where(ok, h0, 0.0)
+                mass = (mass / mass.sum())[None]
+                residual = torch.where(ok[:, None], residual, 0.0)
+                zeroth, first = residual_moments(mass, residual[None], positions[None])
+                values = [*zeroth[0].tolist(), *first[0].reshape(-1).tolist(),
+                          float((mass[0] * residual.square().sum(-1)).sum())]
+                for name, value in zip(names, values):
+                    out[name][k] = value
+        return out
 
     def n_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters() if p.requires_grad)

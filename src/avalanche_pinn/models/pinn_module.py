@@ -14,6 +14,7 @@ import lightning as L
 import torch
 
 from ..data.envelope import room_to_reach
+from ..physics.lagrangian2d import residual_moments
 from ..physics.sh2d import Constants2D
 from . import derivatives
 from .causal import causal_loss
@@ -229,11 +230,7 @@ class PINNModule(L.LightningModule):
         h0 = self.net._h0_derivatives(coords, order=1)[0].reshape(groups, -1)
         mass = h0 / h0.sum(1, keepdim=True)  # labels uniform in area: a label's share of the mass
         residual = torch.stack([residuals["x_momentum"], residuals["y_momentum"]], -1).reshape(groups, -1, 2)
-        pos = positions.detach().reshape(groups, -1, 2)
-        offset = pos - (mass[..., None] * pos).sum(1, keepdim=True)
-        gyration = (mass * offset.square().sum(-1)).sum(1).sqrt().clamp_min(1e-9)
-        zeroth = (mass[..., None] * residual).sum(1)  # (groups, 2)
-        first = torch.einsum("gn,gna,gnb->gab", mass, offset, residual) / gyration[:, None, None]  # (groups, 2, 2)
+        zeroth, first = residual_moments(mass, residual, positions.detach().reshape(groups, -1, 2))
         return zeroth.square().sum(-1).mean() + first.square().sum((-2, -1)).mean()
 
     def _inside_reach(self, volume_points: torch.Tensor) -> torch.Tensor:

@@ -67,3 +67,20 @@ def flow_map_residuals(phi_d: torch.Tensor, phi_dd: torch.Tensor, h0: torch.Tens
     return {"x_momentum": r_x / g, "y_momentum": r_y / g,
             "fold": torch.relu(jacobian_floor - jac) / jacobian_floor}
 
+
+
+def residual_moments(mass: torch.Tensor, residual: torch.Tensor,
+                     positions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The momentum residual's zeroth and first moments over the mass, per group of labels at one time:
+
+        M0 = sum_i m_i R_i,     M1_ab = sum_i m_i (x_i - x_bar)_a R_i,b / l,     l^2 = sum_i m_i |x_i - x_bar|^2
+
+    mass (G, N): each label's share of its group's mass (rows sum to 1); residual, positions (G, N, 2). M0 is the
+    residual of the total momentum's balance (the pressure integrates to zero over the mass, friction does not), M1
+    that of the spread's and the drift's (its trace: the virial). Both in the residual's units (g). The positions are
+    used as given (detach them to keep the test functions fixed)."""
+    offset = positions - (mass[..., None] * positions).sum(1, keepdim=True)
+    gyration = (mass * offset.square().sum(-1)).sum(1).sqrt().clamp_min(1e-9)
+    zeroth = (mass[..., None] * residual).sum(1)
+    first = torch.einsum("gn,gna,gnb->gab", mass, offset, residual) / gyration[:, None, None]
+    return zeroth, first
