@@ -28,16 +28,17 @@ def _finite_differences(f, point, step=1e-4):
     return first, second
 
 
-@pytest.mark.parametrize("release_time, output_init, mirror_y", [(0.0, "xavier", False), (0.004, "zero", False),
-                                                                 (0.004, "xavier", True)],
-                         ids=["network", "release_term_alone", "mirrored"])
-def test_flow_map_jet_matches_finite_differences(release_time, output_init, mirror_y):
+@pytest.mark.parametrize("release_time, output_init, mirror_y, tail_feature", [
+    (0.0, "xavier", False, False), (0.004, "zero", False, False), (0.004, "xavier", True, False),
+    (0.0, "xavier", False, True)], ids=["network", "release_term_alone", "mirrored", "tail_feature"])
+def test_flow_map_jet_matches_finite_differences(release_time, output_init, mirror_y, tail_feature):
     """The jets' first and second derivatives of Phi against central differences of Phi itself (float64): the
     network's part, the release term s(t) a0(X) alone (a zero last layer), whose X derivatives are h0's up to
     third order, and the mirrored map (model.mirror_y)."""
     torch.manual_seed(0)
     net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init=output_init, release_time=release_time,
-                         mirror_y=mirror_y).double()
+                         mirror_y=mirror_y, tail_feature=tail_feature).double()
+    assert net.layers[0].in_features == 4 + int(tail_feature)
     gen = torch.Generator().manual_seed(1)
     X, Y = net.labels.sample(6, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
     X[0], Y[0] = 0.052, 0.003  # in the rim, where h0's derivatives are largest

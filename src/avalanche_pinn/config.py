@@ -49,6 +49,7 @@ class ModelConfig:
     split_width: float = 0.05
     frame: str = "eulerian"
     rim_feature: bool = True
+    tail_feature: bool = False
     jacobian_floor: float = 0.05
     release_time: float = 0.0
     mirror_y: bool = False
@@ -59,6 +60,7 @@ class ModelConfig:
         _require(self.frame in ("eulerian", "lagrangian"), f"model.frame={self.frame!r}: expected eulerian|lagrangian")
         _require(isinstance(self.mirror_y, bool), f"model.mirror_y={self.mirror_y!r} must be true or false")
         _require(isinstance(self.rim_feature, bool), f"model.rim_feature={self.rim_feature!r} must be true or false")
+        _require(isinstance(self.tail_feature, bool), f"model.tail_feature={self.tail_feature!r} must be true or false")
         _number("model", "jacobian_floor", self.jacobian_floor)
         _require(0 < self.jacobian_floor < 1, f"model.jacobian_floor={self.jacobian_floor} must be in (0, 1)")
         _require(self.output_init in ("xavier", "zero"), f"model.output_init={self.output_init!r}: expected xavier|zero")

@@ -115,7 +115,7 @@ class LabelRegion:
 class FlowMapNetwork(nn.Module):
     def __init__(self, scene, width: int, depth: int, time_scale: float, time_warp: float, edge_width: float,
                  rim_feature: bool = True, output_init: str = "zero", jacobian_floor: float = 0.05,
-                 release_time: float = 0.0, mirror_y: bool = False) -> None:
+                 release_time: float = 0.0, mirror_y: bool = False, tail_feature: bool = False) -> None:
         super().__init__()
         if scene.dimension != 2:
             raise ValueError("model.frame=lagrangian is for 2D scenes")
@@ -125,6 +125,9 @@ class FlowMapNetwork(nn.Module):
         self.time_warp = float(time_warp)
         self.edge_width = float(edge_width) if scene.kind == "pile2d" else 0.0
         self.rim_feature = bool(rim_feature) and scene.kind == "pile2d" and self.edge_width > 0
+        # a second label input, (r^2 - R0^2) / (R_labels^2 - R0^2): unlike the rim feature's tanh it does not saturate
+        # over the smoothed rim's outer tail (r > R0 + 2 w), whose columns become the front and must stretch apart
+        self.tail_feature = bool(tail_feature) and scene.kind == "pile2d" and self.edge_width > 0
         self.jacobian_floor = float(jacobian_floor)
         # > 0: the initial pressure acceleration built into the map (see _release)
         self.release_time = float(release_time)
@@ -135,7 +138,7 @@ class FlowMapNetwork(nn.Module):
             raise ValueError("model.mirror_y needs a scene mirror-symmetric about y = y_c")
         self.length = max(scene.H0, scene.R0)
         self.labels = LabelRegion(scene, self.edge_width)
-        sizes = [3 + int(self.rim_feature)] + [int(width)] * int(depth) + [2]
+        sizes = [3 + int(self.rim_feature) + int(self.tail_feature)] + [int(width)] * int(depth) + [2]
         self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
         for layer in self.layers:
             nn.init.xavier_uniform_(layer.weight)
@@ -177,6 +180,12 @@ class FlowMapNetwork(nn.Module):
             dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
             scale = 1.0 / (2.0 * sc.R0 * self.edge_width)
             inputs.append((dx * dx + dy * dy).scale(-scale).shift(sc.R0**2 * scale).tanh())
+        if self.tail_feature:  # 0 at r = R0, 1 at the label disc's edge, -R0^2 / (R^2 - R0^2) at the centre
+            sc = self.scene
+            dx = variable(X, where.get(0, -1), n_dir, pairs).shift(-sc.x_c)
+            dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
+            span = self.labels.radius**2 - sc.R0**2
+            inputs.append((dx * dx + dy * dy).shift(-sc.R0**2).scale(1.0 / span))
         out = mlp_jet(self.layers, Jet.cat(inputs))
         if self.mirror_y:
             out = Jet.cat([out.columns(0, 1), out.columns(1, 2) * across])

@@ -60,7 +60,8 @@ class PINNModule(L.LightningModule):
                                       float(model_cfg["hard_ic_time"]), float(model_cfg.get("time_warp", 0.0)), edge,
                                       bool(model_cfg.get("rim_feature", True)), str(model_cfg.get("output_init", "zero")),
                                       float(model_cfg.get("jacobian_floor", 0.05)),
-                                      float(model_cfg.get("release_time", 0.0)), bool(model_cfg.get("mirror_y", False)))
+                                      float(model_cfg.get("release_time", 0.0)), bool(model_cfg.get("mirror_y", False)),
+                                      bool(model_cfg.get("tail_feature", False)))
             self._warped_time = lambda t: t
         elif self.hard_ic:
             self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge,
