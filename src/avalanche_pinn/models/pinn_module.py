@@ -222,12 +222,13 @@ class PINNModule(L.LightningModule):
         groups:  |int h0 R dX / V|^2 + sum_ab (int h0 (x - x_bar)_a R_b dX / (V l))^2,  l the mass's radius of
         gyration. The zeroth moment is the balance of the total momentum (the pressure integrates to zero over the
         mass), the first the spreading's and the drift's. Why: the pointwise loss can fall while R keeps one sign over
-        the whole mass (C4: the mass-weighted mean of R_x -0.15 to -0.19 g over 0.05-0.15 s, the first moment ~90 % coherent late
-        (the deposit contracts inward); README), an error that moves the whole deposit and that the mean square
-        barely prices. The positions (the test functions) are not differentiated."""
+        the whole mass (C4, the preset's five seeds: the mass-weighted mean of R_x -0.15 to -0.20 g at 0.1 s, the
+        virial -0.69 to -0.75 g at t_max, the deposit contracting inward; README), an error that moves the whole
+        deposit and that the mean square barely prices. The positions (the test functions) are not differentiated."""
         groups = self.label_time_groups
         if groups <= 0:
-            raise RuntimeError("loss.w_momentum needs data.label_time_groups (copied at fit start, or by pipeline.load_run)")
+            raise RuntimeError("loss.w_momentum needs data.label_time_groups "
+                               "(copied at fit start, or by pipeline.load_run)")
         h0 = self.net._h0_derivatives(coords, order=1)[0].reshape(groups, -1)
         mass = h0 / h0.sum(1, keepdim=True)  # labels uniform in area: a label's share of the mass
         residual = torch.stack([residuals["x_momentum"], residuals["y_momentum"]], -1).reshape(groups, -1, 2)
