@@ -49,6 +49,8 @@ RUNS = [
     ("c4", "outputs/s12_edge10/seed3", "model.hard_ic_edge_width=0.01"),
     ("c4", "outputs/s12_tail/seed0", "model.tail_feature=true"),
     ("c4", "outputs/s12_tail/seed3", "model.tail_feature=true"),
+    ("c4", "outputs/s12_noema/seed0", "optim.ema_decay=0"),
+    ("c4", "outputs/s12_noema/seed3", "optim.ema_decay=0"),
 ]
 KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min",
         "volume_ratio_final", "volume_ratio_max", "area_excess_pct", "mean_speed_peak_m_s", "mean_speed_ref_peak_m_s",
