@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from avalanche_pinn.evaluation.evaluate2d import residual_moment_rms, residual_moments_on_reference
 from avalanche_pinn.pipeline import load_run
 from avalanche_pinn.reference.api import load_or_compute
 
@@ -30,8 +31,7 @@ def moments_of(run: Path) -> pd.DataFrame:
     if not hasattr(net, "residual_moments_over_time"):
         raise SystemExit(f"{run}: not a Lagrangian run (model.frame={cfg.model.get('frame', 'eulerian')})")
     reference = load_or_compute(module.scene, cfg.reference)
-    spacing = min(float(reference.x[1] - reference.x[0]), float(reference.y[1] - reference.y[0])) / 2.5
-    frame = pd.DataFrame(net.residual_moments_over_time(reference.t, module.constants, spacing))
+    frame = pd.DataFrame(residual_moments_on_reference(net, reference, module.constants))
     frame.to_csv(run / "residual_moments.csv", index=False)
     return frame
 
@@ -51,8 +51,7 @@ def main(runs: list[str]) -> None:
             k = int(np.argmin(np.abs(frame.t.to_numpy() - t)))
             row[f"mean_rx_g_{t:g}s"] = frame.mean_rx_g[k]
             row[f"virial_g_{t:g}s"] = frame.first_xx_g[k] + frame.first_yy_g[k]
-        squares = sum(frame[c] ** 2 for c in frame.columns if c.startswith(("mean_r", "first_")))
-        row["residual_moment_rms_g"] = float(np.sqrt(squares.mean()))
+        row["residual_moment_rms_g"] = residual_moment_rms(frame)
         rows.append(row)
     new = pd.DataFrame(rows)
     table = pd.concat([previous[~previous.run_dir.isin(new.run_dir)], new], ignore_index=True)

@@ -362,12 +362,9 @@ def evaluate_2d(module: PINNModule, scene, reference, observations, cfg, run_dir
     io.write_npz(run_dir / "fields.npz", x=reference.x, y=reference.y, t=reference.t, **pred)
     io.write_csv(run_dir / "time_series.csv", pd.DataFrame(series))
     if hasattr(net, "residual_moments_over_time"):  # the Lagrangian frame: the residual integrated over the mass
-        spacing = min(float(reference.x[1] - reference.x[0]), float(reference.y[1] - reference.y[0])) / 2.5
-        moments = net.residual_moments_over_time(reference.t, module.constants, spacing)
+        moments = evaluate2d.residual_moments_on_reference(net, reference, module.constants)
         io.write_csv(run_dir / "residual_moments.csv", pd.DataFrame(moments))
-        # one number per run: the root mean square over the snapshots of |M0|^2 + |M1|^2 (the loss.w_momentum term)
-        squares = sum(moments[k] ** 2 for k in moments if k.startswith(("mean_r", "first_")))
-        scalars["residual_moment_rms_g"] = float(np.sqrt(squares.mean()))
+        scalars["residual_moment_rms_g"] = evaluate2d.residual_moment_rms(moments)
     row = {"case": scene.name, "global_rmse_m": scalars["rmse_h_global_m"], "mean_iou_pct": 100 * scalars["iou_mean"],
            "area_pinn_final_m2": scalars["wetted_area_final_m2"], "area_ref_final_m2": scalars["wetted_area_ref_final_m2"],
            "area_excess_pct": scalars["area_excess_pct"], "volume_ratio_final": scalars["volume_ratio_final"]}

@@ -90,3 +90,16 @@ class Evaluator2D:
         scalars, _ = compare(pred, self.ref, self.scene)
         return {k: scalars[k] for k in ("rmse_h_global_m", "iou_mean", "volume_ratio_final", "volume_ratio_min",
                                     "volume_ratio_max")}
+
+
+def residual_moments_on_reference(net, reference, constants) -> dict[str, np.ndarray]:
+    """A Lagrangian flow map's residual integrated over the mass (FlowMapNetwork.residual_moments_over_time) at the
+    reference's snapshots, on a label lattice of 2/5 of the reference's cell: the columns of residual_moments.csv."""
+    spacing = min(float(reference.x[1] - reference.x[0]), float(reference.y[1] - reference.y[0])) / 2.5
+    return net.residual_moments_over_time(reference.t, constants, spacing)
+
+
+def residual_moment_rms(moments: dict[str, np.ndarray]) -> float:
+    """The root mean square over the snapshots of |M0|^2 + |M1|^2 (what loss.w_momentum penalises), in g."""
+    squares = sum(np.asarray(moments[k]) ** 2 for k in moments if k.startswith(("mean_r", "first_")))
+    return float(np.sqrt(np.mean(squares)))

@@ -74,14 +74,13 @@ class LabelRegion:
             k_r = max(1, round(math.sqrt(half * sc.R0 / (self.upper[1] - self.lower[1]))))
         k_a = max(1, half // k_r)
         cells = k_r * k_a
-        a, b = uniform(groups * half, 0.0, 1.0), uniform(groups * half, 0.0, 1.0)
-        i = torch.arange(k_r, device=a.device).repeat_interleave(k_a)  # each label's cell; the few left over: anywhere
+        a = uniform(groups * half, 0.0, 1.0).reshape(groups, half)
+        b = uniform(groups * half, 0.0, 1.0).reshape(groups, half)
+        i = torch.arange(k_r, device=a.device).repeat_interleave(k_a)  # each label's cell
         j = torch.arange(k_a, device=a.device).repeat(k_r)
-        i = torch.cat([i.float(), torch.zeros(half - cells, device=a.device)]).repeat(groups)
-        j = torch.cat([j.float(), torch.zeros(half - cells, device=a.device)]).repeat(groups)
-        span_i = torch.cat([torch.ones(cells), torch.full((half - cells,), float(k_r))]).to(a.device).repeat(groups)
-        span_j = torch.cat([torch.ones(cells), torch.full((half - cells,), float(k_a))]).to(a.device).repeat(groups)
-        a, b = (i + span_i * a) / k_r, (j + span_j * b) / k_a  # in [0, 1): one per cell, the rest over the half
+        # in [0, 1): one label per cell, the few left over anywhere in the half
+        a = torch.cat([(i + a[:, :cells]) / k_r, a[:, cells:]], 1).reshape(-1)
+        b = torch.cat([(j + b[:, :cells]) / k_a, b[:, cells:]], 1).reshape(-1)
         if sc.kind == "pile2d":
             radius, angle = self.radius * a.sqrt(), math.pi * b
             dX, dY = radius * torch.cos(angle), radius * torch.sin(angle)
@@ -174,18 +173,16 @@ class FlowMapNetwork(nn.Module):
         else:
             warped = variable(t, where.get(2, -1), n_dir, pairs)
         inputs.append(warped.shift(-t_max / 2).scale(2 / t_max))
+        if self.rim_feature or self.tail_feature:
+            sc = self.scene
+            dx = variable(X, where.get(0, -1), n_dir, pairs).shift(-sc.x_c)
+            dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
+            r2 = dx * dx + dy * dy
         if self.rim_feature:  # tanh((R0^2 - r^2) / (2 R0 w)) ~ tanh((R0 - r) / w): resolves the rim, smooth at r = 0
-            sc = self.scene
-            dx = variable(X, where.get(0, -1), n_dir, pairs).shift(-sc.x_c)
-            dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
             scale = 1.0 / (2.0 * sc.R0 * self.edge_width)
-            inputs.append((dx * dx + dy * dy).scale(-scale).shift(sc.R0**2 * scale).tanh())
+            inputs.append(r2.scale(-scale).shift(sc.R0**2 * scale).tanh())
         if self.tail_feature:  # 0 at r = R0, 1 at the label disc's edge, -R0^2 / (R^2 - R0^2) at the centre
-            sc = self.scene
-            dx = variable(X, where.get(0, -1), n_dir, pairs).shift(-sc.x_c)
-            dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
-            span = self.labels.radius**2 - sc.R0**2
-            inputs.append((dx * dx + dy * dy).shift(-sc.R0**2).scale(1.0 / span))
+            inputs.append(r2.shift(-sc.R0**2).scale(1.0 / (self.labels.radius**2 - sc.R0**2)))
         out = mlp_jet(self.layers, Jet.cat(inputs))
         if self.mirror_y:
             out = Jet.cat([out.columns(0, 1), out.columns(1, 2) * across])
@@ -260,6 +257,7 @@ class FlowMapNetwork(nn.Module):
         labels = torch.as_tensor(np.stack([X, Y], 1), dtype=param.dtype, device=param.device)
         names = ("mean_rx_g", "mean_ry_g", "first_xx_g", "first_xy_g", "first_yx_g", "first_yy_g", "mean_square_g2")
         out = {"t": np.asarray(times, dtype=float), **{k: np.zeros(len(times)) for k in names}}
+        h0 = self.initial_depth(labels[:, 0], labels[:, 1])[0]
         with torch.no_grad():
             for k, time in enumerate(times):
                 residual, positions = [], []
@@ -269,7 +267,6 @@ class FlowMapNetwork(nn.Module):
                     residual.append(torch.stack([res["x_momentum"], res["y_momentum"]], -1))
                     positions.append(pos)
                 residual, positions = torch.cat(residual), torch.cat(positions)
-                h0 = self.initial_depth(labels[:, 0], labels[:, 1])[0]
                 ok = torch.isfinite(residual).all(-1)
                 mass = torch.where(ok, h0, 0.0)
                 mass = (mass / mass.sum())[None]

@@ -68,7 +68,6 @@ def flow_map_residuals(phi_d: torch.Tensor, phi_dd: torch.Tensor, h0: torch.Tens
             "fold": torch.relu(jacobian_floor - jac) / jacobian_floor}
 
 
-
 def residual_moments(mass: torch.Tensor, residual: torch.Tensor,
                      positions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """The momentum residual's zeroth and first moments over the mass, per group of labels at one time:
