@@ -30,10 +30,15 @@ def wait_for_checkpoint(run_dir, proc, timeout=120):
     raise AssertionError("no checkpoint appeared")
 
 
-# the last cases: with the weight average on (optim.ema_decay), which the checkpoint must carry, and with
-# residual-based resampling (its draws depend on the restored network and generator)
-@pytest.mark.parametrize("sig, extra", [(signal.SIGINT, ()), (signal.SIGKILL, ()), (signal.SIGKILL, ("optim.ema_decay=0.9",)),
-                                        (signal.SIGKILL, ("data.residual_pool=3",))])
+# the kill case carries the weight average (optim.ema_decay), which the checkpoint must hold, and residual-based
+# resampling (its draws depend on the restored network and generator) in one run; each alone and a plain kill are
+# in `make test-slow` (~25 s per case: CI's budget)
+@pytest.mark.parametrize("sig, extra", [
+    (signal.SIGINT, ()),
+    (signal.SIGKILL, ("optim.ema_decay=0.9", "data.residual_pool=3")),
+    pytest.param(signal.SIGKILL, (), marks=pytest.mark.slow),
+    pytest.param(signal.SIGKILL, ("optim.ema_decay=0.9",), marks=pytest.mark.slow),
+    pytest.param(signal.SIGKILL, ("data.residual_pool=3",), marks=pytest.mark.slow)])
 def test_interrupted_run_resumes_to_the_same_metrics(tmp_path, sig, extra):
     run_dir = tmp_path / "run"
     proc = start(run_dir, extra)

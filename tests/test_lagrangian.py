@@ -212,6 +212,52 @@ def test_identity_map_deposits_the_initial_pile_on_the_grid_and_a_translation_mo
     assert centroid == pytest.approx(0.02 * (1 - math.exp(-(1.0 / 0.005) ** 2)), abs=1e-4)
 
 
+def test_depth_at_reads_the_mapped_mass_where_it_is_and_nowhere_else():
+    """depth_at (the deposit data term): the identity map gives h0 (H0 on the flat top, ~H0 / 2 at the smoothed rim's
+    middle, 0 beyond the mass), a translation carries it along, and the same kernel read by fields_on_grid agrees."""
+    scene = _c4()
+    net = FlowMapNetwork(scene, 8, 2, 0.005, 0.01, 0.005).double()  # zero last layer: Phi = X
+    points = torch.tensor([[0.0, 0.0, 0.0], [0.02, -0.01, 0.9], [scene.R0, 0.0, 0.3], [0.3, 0.0, 0.9]],
+                          dtype=torch.float64)
+    depth = net.depth_at(points, 0.005).detach().numpy()
+    assert depth[:2] == pytest.approx([scene.H0] * 2, rel=1e-3)
+    assert depth[2] == pytest.approx(scene.H0 / 2, rel=0.05)
+    assert depth[3] == 0
+    with torch.no_grad():  # a uniform translation by (2 cm) b(t)
+        net.layers[-1].bias[0] = 0.02 / net.length
+    moved = net.depth_at(torch.tensor([[scene.R0 + 0.02, 0.0, 0.9], [scene.R0, 0.0, 0.9]], dtype=torch.float64),
+                         0.005).detach().numpy()
+    assert moved[0] == pytest.approx(depth[2], rel=1e-6) and moved[1] == pytest.approx(scene.H0, rel=1e-3)
+    x = np.array([scene.R0 - 0.0025, scene.R0 + 0.0025])  # cell centres of a 5 mm grid: the same tent weights
+    grid = net.fields_on_grid(x, np.array([-0.0025, 0.0025]), np.array([0.0]))["h"][0]
+    with torch.no_grad():
+        net.layers[-1].bias[0] = 0.0
+    read = net.depth_at(torch.tensor([[x[0], 0.0025, 0.0], [x[1], 0.0025, 0.0]], dtype=torch.float64), 0.005)
+    assert read.detach().numpy() == pytest.approx(grid[:, 1], rel=0.02)
+
+
+def test_depth_at_gradient_matches_finite_differences():
+    """The data term's gradient reaches the network through the mapped positions (float64, central differences)."""
+    torch.manual_seed(0)
+    net = FlowMapNetwork(_c4(), 8, 2, 0.005, 0.01, 0.005, output_init="xavier").double()
+    with torch.no_grad():
+        net.layers[-1].weight.mul_(0.02)  # a gentle map, so the points stay within the mapped mass
+    points = torch.tensor([[0.01, 0.0, 0.5], [-0.03, 0.02, 0.5], [0.0, -0.04, 0.2]], dtype=torch.float64)
+    target = torch.tensor([0.05, 0.1, 0.02], dtype=torch.float64)
+    loss = lambda: (net.depth_at(points, 0.005) - target).square().sum()
+    weight = net.layers[-1].weight
+    grad, = torch.autograd.grad(loss(), weight)
+    assert grad.abs().max() > 0
+    for index in [(0, 0), (1, 3), (0, 7)]:
+        with torch.no_grad():
+            weight[index] += 1e-7
+            up = float(loss())
+            weight[index] -= 2e-7
+            down = float(loss())
+            weight[index] += 1e-7
+        assert (up - down) / 2e-7 == pytest.approx(float(grad[index]), rel=1e-4, abs=1e-9)
+
+
 def test_label_region_covers_the_pile_and_its_rim_and_samples_inside_it():
     scene = _c4()
     region = LabelRegion(scene, 0.005)
@@ -252,7 +298,7 @@ def test_lagrangian_preset_composes_on_every_2d_scene(case):
 
 
 @pytest.mark.parametrize("overrides, message", [
-    (["loss.w_data=50"], "w_data=0"),
+    (["loss.w_data=50", "loss.data_kernel_width=0"], "data_kernel_width"),
     (["data.collocation_region=kinematic"], "collocation_region=labels"),
     (["model.hard_ic_edge_width=0"], "hard_ic_edge_width"),
     (["model.jacobian_floor=0"], "jacobian_floor"),
@@ -318,6 +364,28 @@ def test_tiny_lagrangian_run_conserves_volume_and_writes_every_output(tmp_path):
     (tmp_path / ".hydra").mkdir()
     OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")
     assert score_run(tmp_path)["holdout_loss"] == pytest.approx(metrics["holdout_loss"], rel=1e-5)
+
+
+def test_tiny_lagrangian_run_with_deposit_data_trains_the_data_term(tmp_path):
+    """loss.w_data > 0 in the Lagrangian frame: the case's ten deposit points enter through depth_at, are logged and
+    scored, and a resumed config rebuilds the same term."""
+    import pandas as pd
+
+    from avalanche_pinn.pipeline import train
+
+    cfg = compose(["experiment=lagrangian", "loss.w_data=50", "trainer.epochs=4", "data.n_collocation=64",
+                   "model.width=8", "model.depth=2", "trainer.val_every=4", "trainer.ckpt_every=4",
+                   "trainer.log_every=1", "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=3",
+                   "reference.progress=false", "evaluation.figures=false"])
+    metrics = train(cfg, tmp_path)
+    assert metrics["status"] == "ok"
+    assert set(k for k in metrics if k.startswith("holdout_loss_")) == {"holdout_loss_pde", "holdout_loss_data"}
+    history = pd.read_csv(tmp_path / "loss_history.csv")
+    assert np.isfinite(history["loss_data"]).all() and (history["loss_data"] > 0).all()
+    # the map starts at rest: the data term at step 0 is the initial pile read at the ten points (relative to H0)
+    scene = build_scene(cfg.case)
+    obs = np.array(scene.observation_points)
+    assert len(obs) == 10 and 0 < history["loss_data"].iloc[0] < 1
 
 
 def test_release_term_balances_the_initial_pressure_gradient_exactly():

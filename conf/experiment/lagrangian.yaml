@@ -3,8 +3,8 @@
 # the network is the flow map of the initial mass, x = Phi(X, t), so h = h0 / det(grad Phi) conserves mass exactly,
 # every collocation point is a column of material (no dry domain, no envelope, no volume term, no thin-sheet
 # shortcut) and the loss is the momentum balance per unit mass along the columns' paths (models/flow_map.py,
-# physics/lagrangian2d.py), each label weighted by the square root of its initial depth. Otherwise the data_free
-# budget: log-uniform times, the weight average, Adam with an exponential decay, 1,500 epochs.
+# physics/lagrangian2d.py), each label weighted by the square root of its initial depth. Otherwise data_free's
+# ingredients (log-uniform times, the weight average, Adam with an exponential decay) on half its budget (below).
 defaults:
   - data_free
   - _self_
@@ -26,3 +26,11 @@ data:
   collocation_region: labels
   # every point is material: a quarter of data_free's points (which mostly sample where the flow might go)
   n_collocation: 4000
+optim:
+  # 1e-3 -> 3.16e-4: the first half of data_free's 1,500-epoch decay (1e-3 -> 1e-4), step for step
+  final_lr_factor: 0.3162
+trainer:
+  # the validation IoU peaked at step 750 in all five runs of 1,500 (seeds 0-4: 0.69-0.74, then -2.5 to -5.3 points
+  # by step 1,500 while the loss kept falling): the flow the network converges to is not the reference's, and this
+  # budget is chosen by the reference's IoU on those seeds, like every value of this preset (README)
+  epochs: 750

@@ -23,3 +23,7 @@ mass_power: 0.0
 # data.label_time_groups): the total momentum's balance and the spreading's, which a pointwise mean square lets drift
 # (0: off; models/pinn_module._moment_loss, README)
 w_momentum: 0.0
+# model.frame=lagrangian with w_data > 0: the depth at an observation point is the mapped labels' volume summed with a
+# tent kernel of this half-width (in units of the pile's radius R0, a strip's half-width; C4: 5 mm, the reference's
+# cell), and the data term is measured relative to H0 (models/flow_map.depth_at)
+data_kernel_width: 0.1

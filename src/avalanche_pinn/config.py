@@ -164,6 +164,7 @@ class LossConfig:
     late_time: float = 0.3
     mass_power: float = 0.0
     w_momentum: float = 0.0
+    data_kernel_width: float = 0.1
 
     def __post_init__(self):
         _require(isinstance(self.volume_within_reach, bool),
@@ -334,8 +335,9 @@ def _lagrangian_consistent(c: dict) -> None:
              "data.residual_pool=0")
     kind = c["case"].get("kind")
     _require(kind in ("pile2d", "strip2d"), f"model.frame=lagrangian needs a 2D scene, got case.kind={kind!r}")
-    _require(float(c["loss"]["w_data"]) == 0,
-             "model.frame=lagrangian has no Eulerian depth to fit deposit data to: set loss.w_data=0")
+    _require(float(c["loss"]["w_data"]) == 0 or float(c["loss"].get("data_kernel_width", 0.1)) > 0,
+             "loss.data_kernel_width must be > 0 for deposit data in the Lagrangian frame (the mapped mass is read "
+             "through a kernel of that half-width)")
     if c["model"].get("mirror_y", False):
         middle = (float(c["case"]["y_min"]) + float(c["case"]["y_max"])) / 2
         _require(abs(middle - float(c["case"].get("y_c_m", 0.0))) < 1e-12,

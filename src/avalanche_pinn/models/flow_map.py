@@ -131,6 +131,7 @@ class FlowMapNetwork(nn.Module):
         # > 0: the initial pressure acceleration built into the map (see _release)
         self.release_time = float(release_time)
         self._h0_cache = None
+        self._data_lattice = None  # (spacing, labels, volumes) of depth_at
         # the scene's mirror symmetry about y = y_c built in (see _jet)
         self.mirror_y = bool(mirror_y)
         if self.mirror_y and not scene.symmetric_in_y:
@@ -282,6 +283,28 @@ class FlowMapNetwork(nn.Module):
         return sum(p.numel() for p in self.parameters() if p.requires_grad)
 
     # -- Eulerian fields ------------------------------------------------------------------------------------
+    def depth_at(self, points: torch.Tensor, width: float) -> torch.Tensor:
+        """The depth h (M,) at points (M, 3) = (x, y, t), differentiable in the network's parameters (the deposit data
+        term): a lattice of labels of spacing width / 5, each carrying the volume h0 dA, mapped to Phi(X, t) and
+        summed with the tent kernel prod_a max(0, 1 - |x_a - Phi_a| / width) / width^2 -- the cloud-in-cell weights
+        with which fields_on_grid deposits the labels on a grid of cell `width`, read at a cell centre. A point the
+        mapped mass does not reach within `width` gets h = 0 and no gradient."""
+        spacing = width / 5.0
+        if self._data_lattice is None or self._data_lattice[0] != spacing or self._data_lattice[1].device != points.device:
+            X, Y = self.labels.lattice(spacing)
+            labels = torch.as_tensor(np.stack([X, Y], 1), dtype=points.dtype, device=points.device)
+            volume = self.initial_depth(labels[:, 0], labels[:, 1])[0] * spacing**2
+            self._data_lattice = (spacing, labels, volume)
+        _, labels, volume = self._data_lattice
+        depth = torch.zeros(len(points), dtype=points.dtype, device=points.device)
+        for time in torch.unique(points[:, 2]):  # one map evaluation per observation time (a deposit: one)
+            at = points[:, 2] == time
+            positions = self(torch.cat([labels, time.expand(len(labels), 1)], 1))  # (K, 2)
+            offset = (points[at, None, :2] - positions[None]).abs() / width  # (M_t, K, 2)
+            kernel = torch.relu(1.0 - offset).prod(-1)
+            depth = depth.index_put((at.nonzero()[:, 0],), kernel @ volume / width**2)
+        return depth
+
     def fields_on_grid(self, x: np.ndarray, y: np.ndarray, t: np.ndarray, spacing: float | None = None,
                        chunk: int = 65536) -> dict[str, np.ndarray]:
         """h, u, v (nt, nx, ny) on the grid of cell centres x, y: labels of volume h0 dA deposited by cloud-in-cell

@@ -85,6 +85,8 @@ class PINNModule(L.LightningModule):
         # datamodule's group count is copied at fit start (or by pipeline.load_run)
         self.weights["momentum"] = float(loss_cfg.get("w_momentum", 0.0)) if self.lagrangian else 0.0
         self.label_time_groups = 0
+        # Lagrangian frame: the tent kernel's half-width with which the mapped mass is read at an observation point
+        self.data_kernel_width = float(loss_cfg.get("data_kernel_width", 0.1)) * getattr(scene, "R0", 1.0)
         # 2D: the volume term counts only the depth inside the front-speed bound (data/envelope.py) plus a margin
         self.volume_within_reach = bool(loss_cfg.get("volume_within_reach", False)) and scene.dimension == 2
         self.volume_reach_margin = 0.02
@@ -120,8 +122,8 @@ class PINNModule(L.LightningModule):
 
     # -- loss -----------------------------------------------------------------------------------------------
     def active_terms(self, points) -> list[str]:
-        if self.lagrangian:  # IC exact, no boundary, volume conserved, no Eulerian depth to fit data to
-            return [k for k in ("pde", "momentum") if self.weights[k] > 0]
+        if self.lagrangian:  # IC exact, no boundary, volume conserved; the data through the mapped mass (depth_at)
+            return [k for k in ("pde", "momentum", "data") if self.weights[k] > 0 and (k != "data" or points.data is not None)]
         present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None, "data": points.data is not None,
                    "volume": points.volume is not None, "momentum": False}
         return [k for k, w in self.weights.items() if w > 0 and present[k]]
@@ -198,7 +200,11 @@ class PINNModule(L.LightningModule):
             # Dirichlet zero at the boundary: h only in 1D (the paper's h(-8, t) = h(10, t) = 0), all fields in 2D
             constrained = [k for k, name in enumerate(outputs) if name == "h" or self.scene.dimension == 2]
             terms["bc"] = sum(out[:, k].square().mean() for k in constrained)
-        if "data" in active:
+        if "data" in active and self.lagrangian:
+            # relative to H0: the residual terms are in g, O(1); the Eulerian term below is in m^2 (the paper's)
+            depth = self.net.depth_at(points.data, self.data_kernel_width)
+            terms["data"] = ((depth - points.data_h) / self.scene.H0).square().mean()
+        elif "data" in active:
             out = self.net(points.data)
             terms["data"] = (out[:, outputs.index("h")] - points.data_h).square().mean()
         if "volume" in active:
