@@ -1,13 +1,19 @@
 """Assemble benchmarks/results/lagrangian_summary.csv: the Lagrangian frame (experiment=lagrangian) on every 2D scene.
 
-Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (sessions 11, 12: s11_, s12_) with one
-torch thread, two side by side (README "2D in the Lagrangian frame"). outputs/ is not in git: a run folder that is
+Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (sessions 11-13: s11_ ...) with one
+torch thread, two side by side (README "2D in the Lagrangian frame"). "overrides" are relative to the preset of the
+run's session: 1,500 epochs until session 12, 750 since session 13 (the `epochs` column). outputs/ is not in git: a run folder that is
 gone keeps its row from the CSV already written. Usage (from the repository root): python -m benchmarks.collect_lagrangian
 """
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
+from omegaconf import OmegaConf
+
+from avalanche_pinn.reference.api import load_or_compute
+from avalanche_pinn.scenes import build_scene
 
 TARGET = Path("benchmarks/results/lagrangian_summary.csv")
 # (case, run folder, overrides beyond experiment=lagrangian case=... seed=...)
@@ -51,10 +57,36 @@ RUNS = [
     ("c4", "outputs/s12_tail/seed3", "model.tail_feature=true"),
     ("c4", "outputs/s12_noema/seed0", "optim.ema_decay=0"),
     ("c4", "outputs/s12_noema/seed3", "optim.ema_decay=0"),
+    # session 13 (outputs/s13_<name>/seedS): the preset since then, 750 epochs on the first half of the decay
+    *[("c4", f"outputs/s13_e750/seed{s}", "trainer.epochs=750 optim.final_lr_factor=0.3162 (= the preset since session 13)")
+      for s in range(10)],
+    ("c4", "outputs/s13_dat50/seed0", "loss.w_data=50 (the ten deposit points)"),
+    ("c4", "outputs/s13_dat500/seed0", "loss.w_data=500 (the ten deposit points)"),
+    ("pseudo2d_15", "outputs/s13_s15/seed0", ""),
+    ("pseudo2d_20", "outputs/s13_s20/seed0", ""),
+    ("c1", "outputs/s13_c1/seed0", ""),
+    ("pseudo2d_15", "outputs/s13_st15/seed0", "experiment=lagrangian_strip (1,500 epochs)"),
+    ("pseudo2d_30", "outputs/s13_st30/seed0", "experiment=lagrangian_strip (1,500 epochs)"),
 ]
 KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min",
         "volume_ratio_final", "volume_ratio_max", "area_excess_pct", "mean_speed_peak_m_s", "mean_speed_ref_peak_m_s",
         "holdout_loss")
+
+
+def deposit_at_points(run: str) -> dict[str, float]:
+    """The final deposit's depth at the scene's data points (C4: P1-P10) against the reference, from the run's
+    fields.npz (for runs whose metrics.json predates rmse_h_at_points_final_m), and both final h_max."""
+    cfg = OmegaConf.load(Path(run) / ".hydra" / "config.yaml")
+    scene = build_scene(cfg.case)
+    fields = np.load(Path(run) / "fields.npz")
+    ref = load_or_compute(scene, cfg.reference)
+    out = {"h_max_final_m": float(fields["h"][-1].max()), "h_max_ref_final_m": float(ref.h[-1].max())}
+    if scene.observation_points:
+        cells = [(int(np.argmin(np.abs(ref.x - px))), int(np.argmin(np.abs(ref.y - py))))
+                 for px, py in scene.observation_points]
+        error = [fields["h"][-1][i, j] - ref.h[-1][i, j] for i, j in cells]
+        out["rmse_h_at_points_final_m"] = float(np.sqrt(np.mean(np.square(error))))
+    return out
 
 
 def main() -> None:
@@ -62,16 +94,16 @@ def main() -> None:
     rows = []
     for case, run, overrides in RUNS:
         path = Path(run) / "metrics.json"
-        if not path.is_file():
+        metrics = json.loads(path.read_text()) if path.is_file() else {}
+        if metrics.get("status") != "ok" or not (Path(run) / "fields.npz").is_file():  # gone, running or failed
             kept = previous[previous.run_dir == run]
-            print(f"{run}: no metrics.json, " + ("row kept from the CSV" if len(kept) else "skipped"))
+            print(f"{run}: no finished run, " + ("row kept from the CSV" if len(kept) else "skipped"))
             rows.extend(kept.to_dict("records"))
             continue
-        metrics = json.loads(path.read_text())
         info = json.loads((Path(run) / "run_info.json").read_text())
         seed = int(Path(run).name.removeprefix("seed"))
         rows.append({"case": case, "seed": seed, "overrides": overrides, **{k: metrics.get(k) for k in KEEP},
-                     "git_commit": info.get("git_commit"), "run_dir": run})
+                     **deposit_at_points(run), "git_commit": info.get("git_commit"), "run_dir": run})
     frame = pd.DataFrame(rows)
     TARGET.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(TARGET, index=False)

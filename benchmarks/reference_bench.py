@@ -153,9 +153,14 @@ def bench_convergence(quick: bool = False) -> list[dict]:
         cell = r["dx"] * r["dx"]
         err = float(np.abs(r["h"] - hf).sum() * cell)
         vol = float(hf.sum() * cell)
+        # the deposit's thin film: the share of the mass at or below the wet threshold (H0 / 50), which the wetted
+        # area and the IoU do not see, and the deepest cell -- a film that shrank with dx would be numerical
+        threshold = _scene("c4").wet_threshold
+        film = float(r["h"][r["h"] <= threshold].sum() / r["h"].sum())
         rows.append({k: r[k] for k in ("case", "mode", "dx", "grid", "wall_s", "steps", "peak_rss_mb", "area_final_m2",
                                        "load_avg_1min")}
-                    | {"l1_error_vs_finest_m3": err, "l1_error_rel": err / vol, "finest_dx": fine["dx"]})
+                    | {"l1_error_vs_finest_m3": err, "l1_error_rel": err / vol, "finest_dx": fine["dx"],
+                       "film_mass_share_final": film, "h_max_final_m": float(r["h"].max())})
     _write_csv("reference_convergence.csv", rows)
     return rows
 

@@ -297,6 +297,21 @@ def test_lagrangian_preset_composes_on_every_2d_scene(case):
     assert cfg.model.frame == "lagrangian" and cfg.data.collocation_region == "labels" and cfg.loss.w_data == 0
 
 
+def test_lagrangian_budget_is_the_first_half_of_the_data_free_decay_and_the_strips_keep_all_of_it():
+    """experiment=lagrangian stops at 750 epochs on data_free's per-step learning-rate decay (the same lr at every
+    step up to there); experiment=lagrangian_strip runs data_free's whole 1,500 epochs on every strip."""
+    piles, data_free = compose(["experiment=lagrangian"]), compose(["experiment=data_free"])
+    per_step = lambda c: c.optim.final_lr_factor ** (1.0 / c.trainer.epochs)
+    assert piles.trainer.epochs == data_free.trainer.epochs // 2
+    assert per_step(piles) == pytest.approx(per_step(data_free), rel=1e-6)
+    assert compose(["experiment=lagrangian_strip"]).case.name == "pseudo2d_15"
+    for case in ("pseudo2d_15", "pseudo2d_20", "pseudo2d_30"):
+        strip = compose(["experiment=lagrangian_strip", f"case={case}"])
+        validate(strip)
+        assert strip.model.frame == "lagrangian" and strip.loss.mass_power == piles.loss.mass_power
+        assert (strip.trainer.epochs, strip.optim.final_lr_factor) == (data_free.trainer.epochs, data_free.optim.final_lr_factor)
+
+
 @pytest.mark.parametrize("overrides, message", [
     (["loss.w_data=50", "loss.data_kernel_width=0"], "data_kernel_width"),
     (["data.collocation_region=kinematic"], "collocation_region=labels"),
@@ -375,7 +390,7 @@ def test_tiny_lagrangian_run_with_deposit_data_trains_the_data_term(tmp_path):
 
     cfg = compose(["experiment=lagrangian", "loss.w_data=50", "trainer.epochs=4", "data.n_collocation=64",
                    "model.width=8", "model.depth=2", "trainer.val_every=4", "trainer.ckpt_every=4",
-                   "trainer.log_every=1", "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=3",
+                   "trainer.log_every=1", "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=5",
                    "reference.progress=false", "evaluation.figures=false"])
     metrics = train(cfg, tmp_path)
     assert metrics["status"] == "ok"

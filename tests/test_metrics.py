@@ -1,5 +1,6 @@
 """Metrics on hand-computed cases."""
 import numpy as np
+import pytest
 
 from avalanche_pinn.evaluation import metrics
 from avalanche_pinn.evaluation.evaluate1d import error_metrics
@@ -46,3 +47,28 @@ def test_error_metrics_wet_and_whole_grid_velocity():
     assert abs(scalars["rmse_h_mean"] - 0.1) < 1e-12
     assert scalars["rmse_u_wet_mean"] == 0.0
     assert abs(scalars["rmse_u_mean"] - np.sqrt(2.0)) < 1e-12
+
+
+def test_compare_scores_the_final_depth_at_the_scenes_data_points():
+    """evaluate2d.compare: the depth error at the scene's observation points (the cells that hold them, last snapshot)
+    and both h_max values; a prediction off by 1 cm at one of two points has a point RMSE of 1 cm / sqrt(2)."""
+    from types import SimpleNamespace
+
+    from avalanche_pinn.evaluation.evaluate2d import compare
+
+    x = np.arange(-0.2, 0.2, 0.01) + 0.005
+    y = np.arange(-0.1, 0.1, 0.01) + 0.005
+    t = np.array([0.0, 1.0])
+    X, Y = np.meshgrid(x, y, indexing="ij")
+    h_ref = np.stack([0.05 * (X**2 + Y**2 < 0.05**2)] * 2)
+    zeros = np.zeros_like(h_ref)
+    ref = SimpleNamespace(x=x, y=y, t=t, h=h_ref, u=zeros, v=zeros)
+    h_pred = h_ref.copy()
+    h_pred[-1][np.argmin(np.abs(x - 0.02)), np.argmin(np.abs(y - 0.0))] += 0.01
+    scene = SimpleNamespace(wet_threshold=1e-3, volume=float(h_ref[0].sum()) * 1e-4,
+                            observation_points=((0.02, 0.0), (-0.01, 0.01)))
+    scalars, _ = compare({"h": h_pred, "u": zeros, "v": zeros}, ref, scene)
+    assert scalars["rmse_h_at_points_final_m"] == pytest.approx(0.01 / np.sqrt(2))
+    assert scalars["h_max_ref_final_m"] == pytest.approx(0.05) and scalars["h_max_final_m"] == pytest.approx(0.06)
+    scene.observation_points = ()
+    assert "rmse_h_at_points_final_m" not in compare({"h": h_pred, "u": zeros, "v": zeros}, ref, scene)[0]

@@ -63,11 +63,17 @@ def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndar
         # a volume bar is one-sided; mass created (an early film, README) shows only here
         "volume_ratio_max": float(np.max(diag_p["volume"] / v0)),
         "h_max_final_m": float(diag_p["h_max"][-1]),
+        "h_max_ref_final_m": float(diag_r["h_max"][-1]),
         "mean_speed_peak_m_s": float(np.max(diag_p["mean_speed"])),
         "mean_speed_ref_peak_m_s": float(np.max(diag_r["mean_speed"])),
         "rmse_h_final_m": float(rmse_t[-1]),
         "iou_final": float(iou_t[-1]),
     }
+    points = getattr(scene, "observation_points", ())
+    if points:  # the final deposit's depth at the scene's data points (C4: P1-P10), in the cells that hold them
+        cells = [(int(np.argmin(np.abs(ref.x - px))), int(np.argmin(np.abs(ref.y - py)))) for px, py in points]
+        error = [pred["h"][-1][i, j] - ref.h[-1][i, j] for i, j in cells]
+        scalars["rmse_h_at_points_final_m"] = float(np.sqrt(np.mean(np.square(error))))
     series = {"t": ref.t, "rmse_h_m": rmse_t, "iou": iou_t, "volume_ratio": diag_p["volume"] / v0}
     for k, val in diag_p.items():
         series[f"{k}"] = val
