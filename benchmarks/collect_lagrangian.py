@@ -67,6 +67,8 @@ RUNS = [
     ("c1", "outputs/s13_c1/seed0", ""),
     ("pseudo2d_15", "outputs/s13_st15/seed0", "experiment=lagrangian_strip (1,500 epochs)"),
     ("pseudo2d_30", "outputs/s13_st30/seed0", "experiment=lagrangian_strip (1,500 epochs)"),
+    ("c4", "outputs/s13_w128/seed0", "model.width=128"),
+    ("c4", "outputs/s13_w128/seed7", "model.width=128"),
 ]
 KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min",
         "volume_ratio_final", "volume_ratio_max", "area_excess_pct", "mean_speed_peak_m_s", "mean_speed_ref_peak_m_s",
