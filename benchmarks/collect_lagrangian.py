@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 from omegaconf import OmegaConf
 
+from avalanche_pinn.evaluation.evaluate2d import depth_rmse_at_points
 from avalanche_pinn.reference.api import load_or_compute
 from avalanche_pinn.scenes import build_scene
 
@@ -84,10 +85,8 @@ def deposit_at_points(run: str) -> dict[str, float]:
     ref = load_or_compute(scene, cfg.reference)
     out = {"h_max_final_m": float(fields["h"][-1].max()), "h_max_ref_final_m": float(ref.h[-1].max())}
     if scene.observation_points:
-        cells = [(int(np.argmin(np.abs(ref.x - px))), int(np.argmin(np.abs(ref.y - py))))
-                 for px, py in scene.observation_points]
-        error = [fields["h"][-1][i, j] - ref.h[-1][i, j] for i, j in cells]
-        out["rmse_h_at_points_final_m"] = float(np.sqrt(np.mean(np.square(error))))
+        out["rmse_h_at_points_final_m"] = depth_rmse_at_points(fields["h"][-1], ref.h[-1], ref.x, ref.y,
+                                                               scene.observation_points)
     return out
 
 

@@ -145,6 +145,7 @@ def bench_convergence(quick: bool = False) -> list[dict]:
         runs.append(r)
         print(f"convergence: dx={dx} -> {r['wall_s']} s, area {r['area_final_m2']:.4f} m^2", flush=True)
     fine = runs[-1]
+    threshold = _scene("c4").wet_threshold
     rows = []
     for r in runs:
         f = fine["h"].shape[0] // r["h"].shape[0]
@@ -155,7 +156,6 @@ def bench_convergence(quick: bool = False) -> list[dict]:
         vol = float(hf.sum() * cell)
         # the deposit's thin film: the share of the mass at or below the wet threshold (H0 / 50), which the wetted
         # area and the IoU do not see, and the deepest cell -- a film that shrank with dx would be numerical
-        threshold = _scene("c4").wet_threshold
         film = float(r["h"][r["h"] <= threshold].sum() / r["h"].sum())
         rows.append({k: r[k] for k in ("case", "mode", "dx", "grid", "wall_s", "steps", "peak_rss_mb", "area_final_m2",
                                        "load_avg_1min")}

@@ -43,6 +43,12 @@ def flow_diagnostics(h, u, v, x, y, threshold: float) -> dict[str, np.ndarray]:
             "wetted_area": metrics.wetted_area(h, threshold, cell), "runout_x": runout}
 
 
+def depth_rmse_at_points(h: np.ndarray, h_ref: np.ndarray, x: np.ndarray, y: np.ndarray, points) -> float:
+    """RMSE of h against h_ref (nx, ny) on the grid of cell centres x, y, read in the cells that hold the points."""
+    cells = [(int(np.argmin(np.abs(x - px))), int(np.argmin(np.abs(y - py)))) for px, py in points]
+    return float(np.sqrt(np.mean([(h[i, j] - h_ref[i, j]) ** 2 for i, j in cells])))
+
+
 def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndarray]]:
     """metrics.json scalars and the time series behind them (PINN vs reference)."""
     threshold = scene.wet_threshold
@@ -70,10 +76,8 @@ def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndar
         "iou_final": float(iou_t[-1]),
     }
     points = getattr(scene, "observation_points", ())
-    if points:  # the final deposit's depth at the scene's data points (C4: P1-P10), in the cells that hold them
-        cells = [(int(np.argmin(np.abs(ref.x - px))), int(np.argmin(np.abs(ref.y - py)))) for px, py in points]
-        error = [pred["h"][-1][i, j] - ref.h[-1][i, j] for i, j in cells]
-        scalars["rmse_h_at_points_final_m"] = float(np.sqrt(np.mean(np.square(error))))
+    if points:  # the final deposit's depth at the scene's data points (C4: P1-P10)
+        scalars["rmse_h_at_points_final_m"] = depth_rmse_at_points(pred["h"][-1], ref.h[-1], ref.x, ref.y, points)
     series = {"t": ref.t, "rmse_h_m": rmse_t, "iou": iou_t, "volume_ratio": diag_p["volume"] / v0}
     for k, val in diag_p.items():
         series[f"{k}"] = val
