@@ -1,6 +1,6 @@
 """Assemble benchmarks/results/lagrangian_summary.csv: the Lagrangian frame (experiment=lagrangian) on every 2D scene.
 
-Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (sessions 11-13: s11_ ...) with one
+Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (sessions 11-14: s11_ ...) with one
 torch thread, two side by side (README "2D in the Lagrangian frame"). "overrides" are relative to the preset of the
 run's session: 1,500 epochs until session 12, 750 since session 13 (the `epochs` column). outputs/ is not in git: a run folder that is
 gone keeps its row from the CSV already written. Usage (from the repository root): python -m benchmarks.collect_lagrangian
@@ -61,8 +61,8 @@ RUNS = [
     # session 13 (outputs/s13_<name>/seedS): the preset since then, 750 epochs on the first half of the decay
     *[("c4", f"outputs/s13_e750/seed{s}", "trainer.epochs=750 optim.final_lr_factor=0.3162 (= the preset since session 13)")
       for s in range(10)],
-    ("c4", "outputs/s13_dat50/seed0", "loss.w_data=50 (the ten deposit points)"),
-    ("c4", "outputs/s13_dat500/seed0", "loss.w_data=500 (the ten deposit points)"),
+    ("c4", "outputs/s13_dat50/seed0", "loss.w_data=50 (the ten deposit points; loss.data_kernel_width=0.1, the default then)"),
+    ("c4", "outputs/s13_dat500/seed0", "loss.w_data=500 (the ten deposit points; loss.data_kernel_width=0.1, the default then)"),
     ("pseudo2d_15", "outputs/s13_s15/seed0", ""),
     ("pseudo2d_20", "outputs/s13_s20/seed0", ""),
     ("c1", "outputs/s13_c1/seed0", ""),
@@ -70,7 +70,22 @@ RUNS = [
     ("pseudo2d_30", "outputs/s13_st30/seed0", "experiment=lagrangian_strip (1,500 epochs)"),
     ("c4", "outputs/s13_w128/seed0", "model.width=128"),
     ("c4", "outputs/s13_w128/seed7", "model.width=128"),
+    # session 14 (outputs/s14_<name>/seedS; the preset is session 13's; loss.data_kernel_width 0.5 by default since)
+    *[("c4", f"outputs/s14_k05w50/seed{s}", "loss.w_data=50 loss.data_kernel_width=0.5 (= the default since session 14)")
+      for s in range(5)],
+    ("c4", "outputs/s14_k01w50/seed1", "loss.w_data=50 loss.data_kernel_width=0.1 (session 13's default)"),
+    ("c4", "outputs/s14_k05w500/seed0", "loss.w_data=500 loss.data_kernel_width=0.5"),
+    ("c4", "outputs/s14_k05w10/seed0", "loss.w_data=10 loss.data_kernel_width=0.5"),
+    ("c4", "outputs/s14_k05w10/seed1", "loss.w_data=10 loss.data_kernel_width=0.5"),
+    ("c4", "outputs/s14_rel10/seed0", "model.release_time=0.01"),
+    ("c4", "outputs/s14_rel20/seed0", "model.release_time=0.02"),
+    ("c4", "outputs/s14_ts10/seed0", "model.hard_ic_time=0.01"),
+    ("c4", "outputs/s14_ts10/seed1", "model.hard_ic_time=0.01"),
+    ("c4", "outputs/s14_ts10lw3/seed0", "model.hard_ic_time=0.01 loss.late_weight=3"),
+    ("c4", "outputs/s14_ts10lw3/seed1", "model.hard_ic_time=0.01 loss.late_weight=3"),
+    ("c4", "outputs/s14_ts10k05w50/seed0", "model.hard_ic_time=0.01 loss.w_data=50 loss.data_kernel_width=0.5"),
 ]
+SPLIT_TIME_S = 0.3  # iou_mean_before_split / _after_split (README: the early IoU is where the runs lose)
 KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min",
         "volume_ratio_final", "volume_ratio_max", "area_excess_pct", "mean_speed_peak_m_s", "mean_speed_ref_peak_m_s",
         "holdout_loss")
@@ -78,7 +93,8 @@ KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_
 
 def deposit_at_points(run: str) -> dict[str, float]:
     """The final deposit's depth at the scene's data points (C4: P1-P10) against the reference, from the run's
-    fields.npz (for runs whose metrics.json predates rmse_h_at_points_final_m), and both final h_max."""
+    fields.npz (for runs whose metrics.json predates rmse_h_at_points_final_m), both final h_max, and the mean IoU
+    before and after SPLIT_TIME_S from its time_series.csv."""
     cfg = OmegaConf.load(Path(run) / ".hydra" / "config.yaml")
     scene = build_scene(cfg.case)
     fields = np.load(Path(run) / "fields.npz")
@@ -87,6 +103,12 @@ def deposit_at_points(run: str) -> dict[str, float]:
     if scene.observation_points:
         out["rmse_h_at_points_final_m"] = depth_rmse_at_points(fields["h"][-1], ref.h[-1], ref.x, ref.y,
                                                                scene.observation_points)
+    series = pd.read_csv(Path(run) / "time_series.csv")
+    # where the IoU is won or lost: the collapse and spreading (t < 0.3 s on C4, the reference's front still moving)
+    # against the deposit (t >= 0.3 s); each the plain mean over the snapshots, as iou_mean is over all of them
+    early = series.t < SPLIT_TIME_S
+    out["iou_mean_before_split"] = float(series.iou[early].mean())
+    out["iou_mean_after_split"] = float(series.iou[~early].mean())
     return out
 
 

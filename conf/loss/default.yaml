@@ -24,6 +24,8 @@ mass_power: 0.0
 # (0: off; models/pinn_module._moment_loss, README)
 w_momentum: 0.0
 # model.frame=lagrangian with w_data > 0: the depth at an observation point is the mapped labels' volume summed with a
-# tent kernel of this half-width (in units of the pile's radius R0, a strip's half-width; C4: 5 mm, the reference's
-# cell), and the data term is measured relative to H0 (models/flow_map.depth_at)
-data_kernel_width: 0.1
+# tent kernel of this half-width (in units of the pile's radius R0, a strip's half-width; C4: 25 mm), and the data
+# term is measured relative to H0 (models/flow_map.depth_at). 0.5, not the reference's 5 mm cell (0.1): through a
+# narrow kernel the network fits a point by moving columns around it (C4, w_data = 50, seeds 0 / 1: depth RMSE at
+# P1-P10 9.3 / 13.2 mm at 0.1, 6.4 / 7.0 mm at 0.5, the IoU the same within the noise; README)
+data_kernel_width: 0.5

@@ -164,7 +164,7 @@ class LossConfig:
     late_time: float = 0.3
     mass_power: float = 0.0
     w_momentum: float = 0.0
-    data_kernel_width: float = 0.1
+    data_kernel_width: float = 0.5
 
     def __post_init__(self):
         _require(isinstance(self.volume_within_reach, bool),
@@ -335,7 +335,7 @@ def _lagrangian_consistent(c: dict) -> None:
              "data.residual_pool=0")
     kind = c["case"].get("kind")
     _require(kind in ("pile2d", "strip2d"), f"model.frame=lagrangian needs a 2D scene, got case.kind={kind!r}")
-    _require(float(c["loss"]["w_data"]) == 0 or float(c["loss"].get("data_kernel_width", 0.1)) > 0,
+    _require(float(c["loss"]["w_data"]) == 0 or float(c["loss"].get("data_kernel_width", 0.5)) > 0,
              "loss.data_kernel_width must be > 0 for deposit data in the Lagrangian frame (the mapped mass is read "
              "through a kernel of that half-width)")
     if c["model"].get("mirror_y", False):

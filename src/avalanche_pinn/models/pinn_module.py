@@ -86,7 +86,7 @@ class PINNModule(L.LightningModule):
         self.weights["momentum"] = float(loss_cfg.get("w_momentum", 0.0)) if self.lagrangian else 0.0
         self.label_time_groups = 0
         # Lagrangian frame: the tent kernel's half-width with which the mapped mass is read at an observation point
-        self.data_kernel_width = float(loss_cfg.get("data_kernel_width", 0.1)) * getattr(scene, "R0", 1.0)
+        self.data_kernel_width = float(loss_cfg.get("data_kernel_width", 0.5)) * getattr(scene, "R0", 1.0)
         # 2D: the volume term counts only the depth inside the front-speed bound (data/envelope.py) plus a margin
         self.volume_within_reach = bool(loss_cfg.get("volume_within_reach", False)) and scene.dimension == 2
         self.volume_reach_margin = 0.02
