@@ -312,6 +312,16 @@ def test_lagrangian_budget_is_the_first_half_of_the_data_free_decay_and_the_stri
         assert (strip.trainer.epochs, strip.optim.final_lr_factor) == (data_free.trainer.epochs, data_free.optim.final_lr_factor)
 
 
+@pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4"])
+def test_lagrangian_data_preset_is_the_lagrangian_preset_plus_the_deposit_points(case):
+    """experiment=lagrangian_data changes only the data weight: the same map, budget and schedule, on every pile."""
+    data, free = compose(["experiment=lagrangian_data", f"case={case}"]), compose(["experiment=lagrangian", f"case={case}"])
+    validate(data)
+    assert data.loss.w_data > 0 and data.loss.data_kernel_width > 0 and data.case.observation_points_m
+    data.loss.w_data = free.loss.w_data
+    assert data == free
+
+
 @pytest.mark.parametrize("overrides, message", [
     (["loss.w_data=50", "loss.data_kernel_width=0"], "data_kernel_width"),
     (["data.collocation_region=kinematic"], "collocation_region=labels"),
