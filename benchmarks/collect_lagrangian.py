@@ -75,8 +75,12 @@ RUNS = [
       for s in range(5)],
     ("c4", "outputs/s14_k01w50/seed1", "loss.w_data=50 loss.data_kernel_width=0.1 (session 13's default)"),
     ("c4", "outputs/s14_k05w500/seed0", "loss.w_data=500 loss.data_kernel_width=0.5"),
+    ("c4", "outputs/s14_k05w20/seed0", "loss.w_data=20 (the 25 mm kernel: the default since)"),
+    ("c4", "outputs/s14_k05w20/seed1", "loss.w_data=20 (the 25 mm kernel: the default since)"),
     *[("c4", f"outputs/s14_k05w10/seed{s}", "loss.w_data=10 loss.data_kernel_width=0.5 (= experiment=lagrangian_data)")
       for s in range(10)],
+    ("c1", "outputs/s14_datc1/seed0", "experiment=lagrangian_data (C1's P1-P10)"),
+    ("c3", "outputs/s14_datc3/seed0", "experiment=lagrangian_data (C3's P1-P10)"),
     ("c4", "outputs/s14_rel10/seed0", "model.release_time=0.01"),
     ("c4", "outputs/s14_rel20/seed0", "model.release_time=0.02"),
     ("c4", "outputs/s14_ts10/seed0", "model.hard_ic_time=0.01"),
