@@ -95,10 +95,14 @@ KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_
         "holdout_loss")
 
 
-def deposit_at_points(run: str) -> dict[str, float]:
-    """The final deposit's depth at the scene's data points (C4: P1-P10) against the reference, from the run's
-    fields.npz (for runs whose metrics.json predates rmse_h_at_points_final_m), both final h_max, and the mean IoU
-    before and after SPLIT_TIME_S from its time_series.csv."""
+DEPOSIT = ("h_max_final_m", "h_max_ref_final_m", "rmse_h_at_points_final_m")
+
+
+def deposit_at_points(run: str, metrics: dict) -> dict[str, float]:
+    """Both final h_max and the final deposit's depth RMSE at the scene's data points (C4: P1-P10): from metrics.json
+    where it has them (since session 13), else from the run's fields.npz against the (cached) reference."""
+    if all(key in metrics for key in DEPOSIT):
+        return {key: metrics[key] for key in DEPOSIT}
     cfg = OmegaConf.load(Path(run) / ".hydra" / "config.yaml")
     scene = build_scene(cfg.case)
     fields = np.load(Path(run) / "fields.npz")
@@ -107,13 +111,16 @@ def deposit_at_points(run: str) -> dict[str, float]:
     if scene.observation_points:
         out["rmse_h_at_points_final_m"] = depth_rmse_at_points(fields["h"][-1], ref.h[-1], ref.x, ref.y,
                                                                scene.observation_points)
-    series = pd.read_csv(Path(run) / "time_series.csv")
-    # where the IoU is won or lost: the collapse and spreading (t < 0.3 s on C4, the reference's front still moving)
-    # against the deposit (t >= 0.3 s); each the plain mean over the snapshots, as iou_mean is over all of them
-    early = series.t < SPLIT_TIME_S
-    out["iou_mean_before_split"] = float(series.iou[early].mean())
-    out["iou_mean_after_split"] = float(series.iou[~early].mean())
     return out
+
+
+def iou_before_and_after_split(run: str) -> dict[str, float]:
+    """Where the IoU is won or lost: the mean over the snapshots of time_series.csv before SPLIT_TIME_S (on C4 the
+    collapse and spreading, the reference's front still moving) and from it on (the deposit), as iou_mean is over all."""
+    series = pd.read_csv(Path(run) / "time_series.csv")
+    early = series.t < SPLIT_TIME_S
+    return {"iou_mean_before_split": float(series.iou[early].mean()),
+            "iou_mean_after_split": float(series.iou[~early].mean())}
 
 
 def main() -> None:
@@ -130,7 +137,7 @@ def main() -> None:
         info = json.loads((Path(run) / "run_info.json").read_text())
         seed = int(Path(run).name.removeprefix("seed"))
         rows.append({"case": case, "seed": seed, "overrides": overrides, **{k: metrics.get(k) for k in KEEP},
-                     **deposit_at_points(run), "git_commit": info.get("git_commit"), "run_dir": run})
+                     **deposit_at_points(run, metrics), **iou_before_and_after_split(run), "git_commit": info.get("git_commit"), "run_dir": run})
     frame = pd.DataFrame(rows)
     TARGET.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(TARGET, index=False)
