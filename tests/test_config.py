@@ -133,6 +133,22 @@ def test_every_ablation_composes_on_the_data_free_preset_and_changes_one_thing(a
     assert len(changed) == (0 if ablation == "full" else 1), changed
 
 
+LAGRANGIAN_ABLATIONS = sorted(f"lagrangian/{p.stem}" for p in (CONF / "ablation" / "lagrangian").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("ablation", ["full", "no_time_warp", "no_ema", "xavier_init", "uniform_time"]
+                         + LAGRANGIAN_ABLATIONS)
+def test_the_lagrangian_ablations_compose_on_its_preset_and_change_one_thing(ablation):
+    base = compose(["experiment=lagrangian"])
+    cfg = compose(["experiment=lagrangian", f"+ablation={ablation}"])
+    validate(cfg)
+    assert cfg.ablation_name == ablation.split("/")[-1]
+    flat = lambda c: {f"{g}.{k}": v for g in ("model", "data", "loss", "optim") for k, v in c[g].items()}
+    changed = {k for k, v in flat(cfg).items() if flat(base)[k] != v}
+    assert len(changed) == (0 if ablation == "full" else 1), changed
+    assert cfg.model.frame == "lagrangian"
+
+
 @pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4"])
 def test_2d_scenes_compose_with_the_papers_settings(case):
     cfg = compose([f"case={case}"])
