@@ -3,7 +3,7 @@
 Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (sessions 11-14: s11_ ...) with one
 torch thread, two side by side (README "2D in the Lagrangian frame"). "overrides" are relative to the preset of the
 run's session: 1,500 epochs until session 12, 750 since session 13 (the `epochs` column). outputs/ is not in git: a run folder that is
-gone keeps its row from the CSV already written. Usage (from the repository root): python -m benchmarks.collect_lagrangian
+gone keeps its row from the CSV already written. Also writes ablation_lagrangian_c4.csv (ABLATION_SWEEPS). Usage (from the repository root): python -m benchmarks.collect_lagrangian
 """
 import json
 from pathlib import Path
@@ -88,7 +88,16 @@ RUNS = [
     ("c4", "outputs/s14_ts10lw3/seed0", "model.hard_ic_time=0.01 loss.late_weight=3"),
     ("c4", "outputs/s14_ts10lw3/seed1", "model.hard_ic_time=0.01 loss.late_weight=3"),
     ("c4", "outputs/s14_ts10k05w50/seed0", "model.hard_ic_time=0.01 loss.w_data=50 loss.data_kernel_width=0.5"),
+    # session 15 (outputs/s15_<name>/seedS; the preset is session 13's)
+    *[("c4", f"outputs/s15_d1500/seed{s}",
+       "experiment=lagrangian_data trainer.epochs=1500 optim.final_lr_factor=0.1 (session 11's budget)") for s in (0, 1)],
+    *[("c4", f"outputs/s15_dres1/seed{s}", "experiment=lagrangian_data data.resample_every=1 (fresh labels every step)")
+      for s in range(10)],
 ]
+# the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):
+# python train.py -m experiment=lagrangian seed=S +ablation=<a>,<b>,... hydra.sweep.dir=multirun/lagrangian_ablation_<x>_seedS
+ABLATION_SWEEPS = [f"multirun/lagrangian_ablation_{part}_seed{seed}" for seed in (0, 1) for part in "ab"]
+ABLATION_TARGET = Path("benchmarks/results/ablation_lagrangian_c4.csv")
 SPLIT_TIME_S = 0.3  # iou_mean_before_split / _after_split (README: the early IoU is where the runs lose)
 KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min",
         "volume_ratio_final", "volume_ratio_max", "area_excess_pct", "mean_speed_peak_m_s", "mean_speed_ref_peak_m_s",
@@ -123,25 +132,57 @@ def iou_before_and_after_split(run: str) -> dict[str, float]:
             "iou_mean_after_split": float(series.iou[~early].mean())}
 
 
+def run_row(case: str, seed: int, run: str, **columns) -> dict:
+    """One finished run's row: the columns given, its metrics (KEEP), the final deposit and the IoU split."""
+    metrics = json.loads((Path(run) / "metrics.json").read_text())
+    info = json.loads((Path(run) / "run_info.json").read_text())
+    return {"case": case, "seed": seed, **columns, **{k: metrics.get(k) for k in KEEP}, **deposit_at_points(run, metrics),
+            **iou_before_and_after_split(run), "git_commit": info.get("git_commit"), "run_dir": run}
+
+
+def finished(run: str) -> bool:
+    path = Path(run) / "metrics.json"
+    return path.is_file() and json.loads(path.read_text()).get("status") == "ok" and (Path(run) / "fields.npz").is_file()
+
+
+def collect_ablation() -> None:
+    """ABLATION_TARGET: one row per job of the ablation sweeps (ABLATION_SWEEPS), a job gone keeping its row."""
+    previous = pd.read_csv(ABLATION_TARGET) if ABLATION_TARGET.is_file() else pd.DataFrame(columns=["run_dir"])
+    rows = []
+    for sweep in ABLATION_SWEEPS:
+        jobs = sorted(Path(sweep).glob("[0-9]*"), key=lambda p: int(p.name)) if Path(sweep).is_dir() else []
+        if not jobs:
+            rows.extend(previous[previous.run_dir.astype(str).str.startswith(sweep + "/")].to_dict("records"))
+            continue
+        for job in jobs:
+            run = str(job)
+            if not finished(run):
+                rows.extend(previous[previous.run_dir == run].to_dict("records"))
+                continue
+            cfg = OmegaConf.load(job / ".hydra" / "config.yaml")
+            rows.append(run_row(cfg.case.name, int(cfg.seed), run, ablation=cfg.ablation_name))
+    frame = pd.DataFrame(rows)
+    frame.to_csv(ABLATION_TARGET, index=False)
+    if len(frame):
+        print(frame[["ablation", "seed", "iou_mean", "iou_final", "rmse_h_global_m", "area_excess_pct",
+                     "iou_mean_before_split", "iou_mean_after_split", "train_time_s"]].round(4).to_string(index=False))
+
+
 def main() -> None:
     previous = pd.read_csv(TARGET) if TARGET.is_file() else pd.DataFrame(columns=["run_dir"])
     rows = []
     for case, run, overrides in RUNS:
-        path = Path(run) / "metrics.json"
-        metrics = json.loads(path.read_text()) if path.is_file() else {}
-        if metrics.get("status") != "ok" or not (Path(run) / "fields.npz").is_file():  # gone, running or failed
+        if not finished(run):  # gone, running or failed
             kept = previous[previous.run_dir == run]
             print(f"{run}: no finished run, " + ("row kept from the CSV" if len(kept) else "skipped"))
             rows.extend(kept.to_dict("records"))
             continue
-        info = json.loads((Path(run) / "run_info.json").read_text())
-        seed = int(Path(run).name.removeprefix("seed"))
-        rows.append({"case": case, "seed": seed, "overrides": overrides, **{k: metrics.get(k) for k in KEEP},
-                     **deposit_at_points(run, metrics), **iou_before_and_after_split(run), "git_commit": info.get("git_commit"), "run_dir": run})
+        rows.append(run_row(case, int(Path(run).name.removeprefix("seed")), run, overrides=overrides))
     frame = pd.DataFrame(rows)
     TARGET.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(TARGET, index=False)
     print(frame.drop(columns=["run_dir", "git_commit"]).round(4).to_string(index=False))
+    collect_ablation()
 
 
 if __name__ == "__main__":
