@@ -554,6 +554,24 @@ def test_moment_loss_at_rest_is_gravity_and_the_pressure_integral():
     assert float(terms["momentum"]) == pytest.approx(float(module._moment_loss(residuals, positions, coords)), rel=1e-9)
 
 
+def test_a_label_at_the_piles_centre_has_finite_residuals_with_the_release_term():
+    """torch.rand can return 0, which LabelRegion maps to r = 0 exactly; there the third derivatives of h0's
+    sqrt(r^2) overflowed and the release term's residual was NaN (session 15: a run stopped at step 712 with fresh
+    labels every step). In training precision (float32) the centre's residual is now finite and, at t = 0, the same
+    -g_x / g as every other label's."""
+    scene = _c4()
+    consts = sh2d.Constants2D.from_scene(scene)
+    g = math.sqrt(consts.g_x**2 + consts.g_z**2)
+    net = FlowMapNetwork(scene, 8, 2, 0.02, 0.01, 0.005, release_time=0.005)
+    X = torch.tensor([scene.x_c, scene.x_c + 1e-12, scene.x_c + 1e-6, scene.x_c + 0.01])
+    Y = torch.full_like(X, scene.y_c)
+    for t in (0.0, 0.01):
+        r = net.residuals(torch.stack([X, Y, torch.full_like(X, t)], 1), consts)
+        assert all(bool(torch.isfinite(v).all()) for v in r.values()), (t, r)
+    r0 = net.residuals(torch.stack([X, Y, torch.zeros_like(X)], 1), consts)
+    assert torch.allclose(r0["x_momentum"], torch.full_like(X, -consts.g_x / g), atol=1e-6)
+
+
 def test_residual_moments_over_time_at_release_are_gravity_alone():
     """With the release term and a network at rest, R = -g_x / g at every label at t = 0 (see above): the lattice's
     mass-weighted mean is that, and the first moment vanishes (the offsets from the centre of mass average to zero);

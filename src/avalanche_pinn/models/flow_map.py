@@ -24,6 +24,7 @@ from ..physics.lagrangian2d import flow_map_residuals, residual_moments
 from .jet import PAIRS_3D, Jet, function_of, mlp_jet, variable
 
 LABEL_MARGIN = 3.0  # the label disc reaches R0 + 3 w: beyond it h0 < H0 e^-6 / 2
+CENTRE_NUDGE = 1e-5  # x R0: how far off the pile's centre h0's third derivatives are taken (_derivatives_of_h0)
 
 
 class LabelRegion:
@@ -344,6 +345,13 @@ def _derivatives_of_h0(scene, X: torch.Tensor, Y: torch.Tensor, edge_width: floa
     """h0 at (X, Y), its gradient [h_X, h_Y], and (order 3) hessians = (grad of h_X, grad of h_Y, third derivatives):
     hessians[c][a] = d^2 h0 / dX_c dX_a, hessians[2][c][a][b] = d^3 h0 / dX_c dX_a dX_b (nested autograd; no
     parameters). Order 1: hessians is None."""
+    if scene.kind == "pile2d" and order >= 3:
+        # the pile's radial h0 has a cone-like tip at r = 0 (its exact slope there, H0 sech^2(R0 / w) / (2 w), is ~1e-7
+        # and 0 in float32), and the third derivatives of r = sqrt(r^2) overflow within ~1e-9 m of the centre, where
+        # 0 * inf makes NaN: a label drawn there (u = 0 exactly from torch.rand, ~1 in 2^24 draws) took a run down.
+        # Such labels are differentiated 1e-5 R0 off centre, where every derivative is 0 to float32 precision.
+        nudge = CENTRE_NUDGE * scene.R0
+        X = torch.where((X - scene.x_c) ** 2 + (Y - scene.y_c) ** 2 < nudge**2, X + nudge, X)
     with torch.enable_grad():
         X, Y = X.detach().requires_grad_(True), Y.detach().requires_grad_(True)
         h0 = scene.initial_depth(X, Y, edge_width=edge_width).to(X.dtype)
