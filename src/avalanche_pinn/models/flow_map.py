@@ -252,8 +252,9 @@ class FlowMapNetwork(nn.Module):
         """The momentum residual over the whole mass at each time (physics/lagrangian2d.residual_moments) on a lattice
         of labels of the given spacing, each weighted by its mass h0 dA: mean_rx_g, mean_ry_g (the total momentum's
         balance), first_xx_g ... first_yy_g (the spread's and the drift's), mean_square_g2 (the pointwise loss
-        weighted by mass). A label whose residual is not finite (the pile's exact centre, where the smoothed h0's
-        Hessian is singular) is left out. The columns of residual_moments.csv."""
+        weighted by mass). A label whose residual is not finite is left out (a guard: the pile's exact centre, which
+        made it NaN until session 15, is differentiated off centre now; _derivatives_of_h0). The columns of
+        residual_moments.csv."""
         param = next(self.parameters())
         X, Y = self.labels.lattice(spacing)
         labels = torch.as_tensor(np.stack([X, Y], 1), dtype=param.dtype, device=param.device)
