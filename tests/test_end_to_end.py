@@ -119,6 +119,7 @@ def test_lbfgs_resampling_draws_new_points_and_restarts_its_history(tmp_path, ti
     assert history.loc[history.stage == "lbfgs", "loss"].notna().all()
 
 
+@pytest.mark.slow  # torch.compile's compilation alone takes ~1 min on 2 cores (58 s, session 15): `make test-slow`
 def test_compiled_pde_loss_matches_the_eager_one(tiny_overrides):
     from avalanche_pinn.models.pinn_module import PINNModule
     from avalanche_pinn.scenes import build_scene
