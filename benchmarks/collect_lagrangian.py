@@ -132,17 +132,18 @@ def iou_before_and_after_split(run: str) -> dict[str, float]:
             "iou_mean_after_split": float(series.iou[~early].mean())}
 
 
-def run_row(case: str, seed: int, run: str, **columns) -> dict:
+def run_row(case: str, seed: int, run: str, metrics: dict, **columns) -> dict:
     """One finished run's row: the columns given, its metrics (KEEP), the final deposit and the IoU split."""
-    metrics = json.loads((Path(run) / "metrics.json").read_text())
     info = json.loads((Path(run) / "run_info.json").read_text())
     return {"case": case, "seed": seed, **columns, **{k: metrics.get(k) for k in KEEP}, **deposit_at_points(run, metrics),
             **iou_before_and_after_split(run), "git_commit": info.get("git_commit"), "run_dir": run}
 
 
-def finished(run: str) -> bool:
+def finished_metrics(run: str) -> dict | None:
+    """A finished run's metrics.json; None if the run is gone, still running or failed."""
     path = Path(run) / "metrics.json"
-    return path.is_file() and json.loads(path.read_text()).get("status") == "ok" and (Path(run) / "fields.npz").is_file()
+    metrics = json.loads(path.read_text()) if path.is_file() else {}
+    return metrics if metrics.get("status") == "ok" and (Path(run) / "fields.npz").is_file() else None
 
 
 def collect_ablation() -> None:
@@ -156,11 +157,12 @@ def collect_ablation() -> None:
             continue
         for job in jobs:
             run = str(job)
-            if not finished(run):
+            metrics = finished_metrics(run)
+            if metrics is None:
                 rows.extend(previous[previous.run_dir == run].to_dict("records"))
                 continue
             cfg = OmegaConf.load(job / ".hydra" / "config.yaml")
-            rows.append(run_row(cfg.case.name, int(cfg.seed), run, ablation=cfg.ablation_name))
+            rows.append(run_row(cfg.case.name, int(cfg.seed), run, metrics, ablation=cfg.ablation_name))
     frame = pd.DataFrame(rows)
     frame.to_csv(ABLATION_TARGET, index=False)
     if len(frame):
@@ -172,12 +174,13 @@ def main() -> None:
     previous = pd.read_csv(TARGET) if TARGET.is_file() else pd.DataFrame(columns=["run_dir"])
     rows = []
     for case, run, overrides in RUNS:
-        if not finished(run):  # gone, running or failed
+        metrics = finished_metrics(run)
+        if metrics is None:  # gone, running or failed
             kept = previous[previous.run_dir == run]
             print(f"{run}: no finished run, " + ("row kept from the CSV" if len(kept) else "skipped"))
             rows.extend(kept.to_dict("records"))
             continue
-        rows.append(run_row(case, int(Path(run).name.removeprefix("seed")), run, overrides=overrides))
+        rows.append(run_row(case, int(Path(run).name.removeprefix("seed")), run, metrics, overrides=overrides))
     frame = pd.DataFrame(rows)
     TARGET.parent.mkdir(parents=True, exist_ok=True)
     frame.to_csv(TARGET, index=False)

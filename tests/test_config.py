@@ -122,14 +122,19 @@ def test_data_free_preset_composes_on_every_2d_scene_without_data_or_reference_e
     assert cfg.data.time_distribution == "log"
 
 
+def _changed_keys(base, cfg) -> set[str]:
+    """The model/data/loss/optim keys whose values differ between two composed configs."""
+    flat = lambda c: {f"{g}.{k}": v for g in ("model", "data", "loss", "optim") for k, v in c[g].items()}
+    return {k for k, v in flat(cfg).items() if flat(base)[k] != v}
+
+
 @pytest.mark.parametrize("ablation", sorted(p.stem for p in (CONF / "ablation").glob("*.yaml")))
 def test_every_ablation_composes_on_the_data_free_preset_and_changes_one_thing(ablation):
     base = compose(["experiment=data_free"])
     cfg = compose(["experiment=data_free", f"+ablation={ablation}"])
     validate(cfg)
     assert cfg.ablation_name == ablation
-    flat = lambda c: {f"{g}.{k}": v for g in ("model", "data", "loss", "optim") for k, v in c[g].items()}
-    changed = {k for k, v in flat(cfg).items() if flat(base)[k] != v}
+    changed = _changed_keys(base, cfg)
     assert len(changed) == (0 if ablation == "full" else 1), changed
 
 
@@ -143,8 +148,7 @@ def test_the_lagrangian_ablations_compose_on_its_preset_and_change_one_thing(abl
     cfg = compose(["experiment=lagrangian", f"+ablation={ablation}"])
     validate(cfg)
     assert cfg.ablation_name == ablation.split("/")[-1]
-    flat = lambda c: {f"{g}.{k}": v for g in ("model", "data", "loss", "optim") for k, v in c[g].items()}
-    changed = {k for k, v in flat(cfg).items() if flat(base)[k] != v}
+    changed = _changed_keys(base, cfg)
     assert len(changed) == (0 if ablation == "full" else 1), changed
     assert cfg.model.frame == "lagrangian"
 

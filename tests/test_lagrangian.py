@@ -565,11 +565,10 @@ def test_a_label_at_the_piles_centre_has_finite_residuals_with_the_release_term(
     net = FlowMapNetwork(scene, 8, 2, 0.02, 0.01, 0.005, release_time=0.005)
     X = torch.tensor([scene.x_c, scene.x_c + 1e-12, scene.x_c + 1e-6, scene.x_c + 0.01])
     Y = torch.full_like(X, scene.y_c)
-    for t in (0.0, 0.01):
-        r = net.residuals(torch.stack([X, Y, torch.full_like(X, t)], 1), consts)
+    at = {t: net.residuals(torch.stack([X, Y, torch.full_like(X, t)], 1), consts) for t in (0.0, 0.01)}
+    for t, r in at.items():
         assert all(bool(torch.isfinite(v).all()) for v in r.values()), (t, r)
-    r0 = net.residuals(torch.stack([X, Y, torch.zeros_like(X)], 1), consts)
-    assert torch.allclose(r0["x_momentum"], torch.full_like(X, -consts.g_x / g), atol=1e-6)
+    assert torch.allclose(at[0.0]["x_momentum"], torch.full_like(X, -consts.g_x / g), atol=1e-6)
 
 
 def test_residual_moments_over_time_at_release_are_gravity_alone():
