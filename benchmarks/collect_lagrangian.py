@@ -93,6 +93,22 @@ RUNS = [
        "experiment=lagrangian_data trainer.epochs=1500 optim.final_lr_factor=0.1 (session 11's budget)") for s in (0, 1)],
     *[("c4", f"outputs/s15_dres1/seed{s}", "experiment=lagrangian_data data.resample_every=1 (fresh labels every step)")
       for s in range(10)],
+    # session 16 (outputs/s16_<name>/seedS; the presets are session 13's / 14's, at d66db9a; an AMD EPYC box, the
+    # `cpu` column): both presets rerun over ten seeds, and variants of the data-assisted one
+    *[("c4", f"outputs/s16_base/seed{s}", "experiment=lagrangian_data (rerun at d66db9a)") for s in range(10)],
+    *[("c4", f"outputs/s16_free/seed{s}", "experiment=lagrangian (rerun at d66db9a)") for s in range(10)],
+    ("c4", "outputs/s16_at49c0a7f/seed0", "experiment=lagrangian_data at 49c0a7f (session 14's commit)"),
+    *[("c4", f"outputs/s16_long/seed{s}",
+       "experiment=lagrangian_data trainer.epochs=1500 optim.final_lr_factor=0.1 (session 15's s15_d1500 again)")
+      for s in (0, 1)],
+    ("c4", "outputs/s16_rs10/seed0", "experiment=lagrangian_data data.resample_every=10"),
+    *[("c4", f"outputs/s16_lr2/seed{s}", "experiment=lagrangian_data optim.lr=2e-3") for s in range(6)],
+    *[("c4", f"outputs/s16_proj/seed{s}",
+       "experiment=lagrangian_data physics.friction_law=projection physics.velocity_smoothing=0.02") for s in (0, 1)],
+    *[("c4", f"outputs/s16_projlong/seed{s}", "experiment=lagrangian_data physics.friction_law=projection "
+       "physics.velocity_smoothing=0.02 trainer.epochs=1500 optim.final_lr_factor=0.1") for s in (0, 1)],
+    *[("c4", f"outputs/s16_mp1/seed{s}", "experiment=lagrangian_data loss.mass_power=1") for s in range(4)],
+    *[("c4", f"outputs/s16_ts15/seed{s}", "experiment=lagrangian_data model.hard_ic_time=0.015") for s in range(4)],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):
 # python train.py -m experiment=lagrangian seed=S +ablation=<a>,<b>,... hydra.sweep.dir=multirun/lagrangian_ablation_<x>_seedS
@@ -136,7 +152,8 @@ def run_row(case: str, seed: int, run: str, metrics: dict, **columns) -> dict:
     """One finished run's row: the columns given, its metrics (KEEP), the final deposit and the IoU split."""
     info = json.loads((Path(run) / "run_info.json").read_text())
     return {"case": case, "seed": seed, **columns, **{k: metrics.get(k) for k in KEEP}, **deposit_at_points(run, metrics),
-            **iou_before_and_after_split(run), "git_commit": info.get("git_commit"), "run_dir": run}
+            **iou_before_and_after_split(run), "git_commit": info.get("git_commit"),
+            "cpu": info.get("machine", {}).get("cpu"), "run_dir": run}
 
 
 def finished_metrics(run: str) -> dict | None:
