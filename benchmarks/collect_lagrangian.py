@@ -107,7 +107,7 @@ RUNS = [
        "experiment=lagrangian_data physics.friction_law=projection physics.velocity_smoothing=0.02") for s in (0, 1)],
     *[("c4", f"outputs/s16_projlong/seed{s}", "experiment=lagrangian_data physics.friction_law=projection "
        "physics.velocity_smoothing=0.02 trainer.epochs=1500 optim.final_lr_factor=0.1") for s in (0, 1)],
-    *[("c4", f"outputs/s16_mp1/seed{s}", "experiment=lagrangian_data loss.mass_power=1") for s in range(4)],
+    *[("c4", f"outputs/s16_mp1/seed{s}", "experiment=lagrangian_data loss.mass_power=1") for s in range(10)],
     *[("c4", f"outputs/s16_ts15/seed{s}", "experiment=lagrangian_data model.hard_ic_time=0.015") for s in range(4)],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):
