@@ -3,7 +3,7 @@
 Each run is `python train.py experiment=lagrangian case=<case> seed=S hydra.run.dir=outputs/s10_<name>/seedS` (sessions 11-14: s11_ ...) with one
 torch thread, two side by side (README "2D in the Lagrangian frame"). "overrides" are relative to the preset of the
 run's session: 1,500 epochs until session 12, 750 since session 13 (the `epochs` column). outputs/ is not in git: a run folder that is
-gone keeps its row from the CSV already written. Also writes ablation_lagrangian_c4.csv (ABLATION_SWEEPS). Usage (from the repository root): python -m benchmarks.collect_lagrangian
+gone keeps its row from the CSV already written. Also writes ablation_lagrangian_c4.csv (ABLATION_SWEEPS) and film_share_c4.csv (FILM_RUNS). Usage (from the repository root): python -m benchmarks.collect_lagrangian
 """
 import json
 from pathlib import Path
@@ -15,6 +15,7 @@ from omegaconf import OmegaConf
 from avalanche_pinn.evaluation.evaluate2d import depth_rmse_at_points
 from avalanche_pinn.reference.api import load_or_compute
 from avalanche_pinn.scenes import build_scene
+from benchmarks.collect_seeds import sheet_diagnostics
 
 TARGET = Path("benchmarks/results/lagrangian_summary.csv")
 # (case, run folder, overrides beyond experiment=lagrangian case=... seed=...)
@@ -114,6 +115,11 @@ RUNS = [
 # python train.py -m experiment=lagrangian seed=S +ablation=<a>,<b>,... hydra.sweep.dir=multirun/lagrangian_ablation_<x>_seedS
 ABLATION_SWEEPS = [f"multirun/lagrangian_ablation_{part}_seed{seed}" for seed in (0, 1) for part in "ab"]
 ABLATION_TARGET = Path("benchmarks/results/ablation_lagrangian_c4.csv")
+# where the mass is (session 16; README "why the trade-off"): the reference's film against two runs' sheets
+FILM_RUNS = ["outputs/s16_base/seed0", "outputs/s16_long/seed0"]
+FILM_TARGET = Path("benchmarks/results/film_share_c4.csv")
+FILM_TIMES_S = (0.1, 0.2, 0.35)
+FILM_BEYOND_X_M = 0.3
 SPLIT_TIME_S = 0.3  # iou_mean_before_split / _after_split (README: the early IoU is where the runs lose)
 KEEP = ("status", "train_time_s", "epochs", "rmse_h_global_m", "iou_mean", "iou_final", "volume_ratio_min",
         "volume_ratio_final", "volume_ratio_max", "area_excess_pct", "mean_speed_peak_m_s", "mean_speed_ref_peak_m_s",
@@ -187,6 +193,36 @@ def collect_ablation() -> None:
                      "iou_mean_before_split", "iou_mean_after_split", "train_time_s"]].round(4).to_string(index=False))
 
 
+def film_row(source: str, h: np.ndarray, x: np.ndarray, t: np.ndarray, threshold: float) -> dict:
+    """The mass share below the wet threshold at FILM_TIMES_S and t_max (collect_seeds.sheet_diagnostics) and the
+    final mass share downslope of x = FILM_BEYOND_X_M, of one field h (time, x, y) on the reference's grid."""
+    final = h[-1]
+    beyond = float(final[x > FILM_BEYOND_X_M].sum() / final.sum())
+    shares = {k: v for k, v in sheet_diagnostics(h, t, threshold, FILM_TIMES_S).items() if k.startswith("sheet_mass")}
+    return {"source": source, **shares, f"mass_share_beyond_x_{FILM_BEYOND_X_M:g}m_final": beyond}
+
+
+def collect_film() -> None:
+    """FILM_TARGET: the reference's row and one per FILM_RUNS run (a run gone keeps its row)."""
+    previous = pd.read_csv(FILM_TARGET) if FILM_TARGET.is_file() else pd.DataFrame(columns=["source"])
+    finished = [run for run in FILM_RUNS if finished_metrics(run) is not None]
+    if not finished:
+        return
+    cfg = OmegaConf.load(Path(finished[0]) / ".hydra" / "config.yaml")
+    scene = build_scene(cfg.case)
+    ref = load_or_compute(scene, cfg.reference)
+    rows = [film_row("reference", ref.h, ref.x, ref.t, scene.wet_threshold)]
+    for run in FILM_RUNS:
+        if run in finished:
+            fields = np.load(Path(run) / "fields.npz")
+            rows.append(film_row(run, fields["h"], fields["x"], fields["t"], scene.wet_threshold))
+        else:
+            rows.extend(previous[previous.source == run].to_dict("records"))
+    frame = pd.DataFrame(rows)
+    frame.to_csv(FILM_TARGET, index=False)
+    print(frame.round(3).to_string(index=False))
+
+
 def main() -> None:
     previous = pd.read_csv(TARGET) if TARGET.is_file() else pd.DataFrame(columns=["run_dir"])
     rows = []
@@ -203,6 +239,7 @@ def main() -> None:
     frame.to_csv(TARGET, index=False)
     print(frame.drop(columns=["run_dir", "git_commit"]).round(4).to_string(index=False))
     collect_ablation()
+    collect_film()
 
 
 if __name__ == "__main__":

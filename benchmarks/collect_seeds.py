@@ -157,11 +157,14 @@ def momentum_imbalance(module, fields, t: float) -> float:
     return float(torch.sqrt(r2 / s2))
 
 
-def sheet_diagnostics(h: np.ndarray, t: np.ndarray, threshold: float) -> dict[str, float]:
+def sheet_diagnostics(h: np.ndarray, t: np.ndarray, threshold: float, times: tuple[float, ...] = (0.1,)
+                      ) -> dict[str, float]:
     """How much of the material lies in a thin sheet: the share of the mass below the wet threshold (which IoU and
-    wetted area do not see) and the share of the domain under more than 1 mm, at t = 0.1 s and at t_max."""
+    wetted area do not see) and the share of the domain under more than 1 mm, at the snapshots nearest `times` (s)
+    and at t_max."""
     out = {}
-    for name, k in (("0.1s", int(np.argmin(np.abs(t - 0.1)))), ("final", len(t) - 1)):
+    snapshots = [(f"{time:g}s", int(np.argmin(np.abs(t - time)))) for time in times] + [("final", len(t) - 1)]
+    for name, k in snapshots:
         out[f"sheet_mass_share_{name}"] = float(h[k][h[k] <= threshold].sum() / h[k].sum())
         out[f"area_share_over_1mm_{name}"] = float((h[k] > 1e-3).mean())
     return out
