@@ -28,17 +28,18 @@ def _finite_differences(f, point, step=1e-4):
     return first, second
 
 
-@pytest.mark.parametrize("release_time, output_init, mirror_y, tail_feature", [
-    (0.0, "xavier", False, False), (0.004, "zero", False, False), (0.004, "xavier", True, False),
-    (0.0, "xavier", False, True)], ids=["network", "release_term_alone", "mirrored", "tail_feature"])
-def test_flow_map_jet_matches_finite_differences(release_time, output_init, mirror_y, tail_feature):
+@pytest.mark.parametrize("release_time, output_init, mirror_y, tail_feature, fan_feature", [
+    (0.0, "xavier", False, False, False), (0.004, "zero", False, False, False), (0.004, "xavier", True, False, False),
+    (0.0, "xavier", False, True, False), (0.0, "xavier", False, False, True)],
+    ids=["network", "release_term_alone", "mirrored", "tail_feature", "fan_feature"])
+def test_flow_map_jet_matches_finite_differences(release_time, output_init, mirror_y, tail_feature, fan_feature):
     """The jets' first and second derivatives of Phi against central differences of Phi itself (float64): the
     network's part, the release term s(t) a0(X) alone (a zero last layer), whose X derivatives are h0's up to
-    third order, and the mirrored map (model.mirror_y)."""
+    third order, the mirrored map (model.mirror_y) and the extra label inputs (the fan feature depends on t too)."""
     torch.manual_seed(0)
     net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init=output_init, release_time=release_time,
-                         mirror_y=mirror_y, tail_feature=tail_feature).double()
-    assert net.layers[0].in_features == 4 + int(tail_feature)
+                         mirror_y=mirror_y, tail_feature=tail_feature, fan_feature=fan_feature).double()
+    assert net.layers[0].in_features == 4 + int(tail_feature) + int(fan_feature)
     gen = torch.Generator().manual_seed(1)
     X, Y = net.labels.sample(6, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
     X[0], Y[0] = 0.052, 0.003  # in the rim, where h0's derivatives are largest
@@ -451,6 +452,17 @@ def test_mass_power_weights_each_label_by_its_initial_depth():
     assert float(plain._pde_loss(coords)) == pytest.approx(float(pointwise.mean()), rel=1e-6)
     assert float(weighted._pde_loss(coords)) == pytest.approx(float((pointwise * (h0 / scene.H0).sqrt()).mean()),
                                                               rel=1e-5)
+    # mass_power_until: the weight only before that time, every label in full after it
+    cfg.loss.mass_power, cfg.loss.mass_power_until = 0.5, 0.05
+    switched = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10)
+    switched.load_state_dict(weighted.state_dict())
+    early = coords[:, 2] < 0.05
+    assert 0 < int(early.sum()) < len(early)
+    expected = torch.where(early, pointwise * (h0 / scene.H0).sqrt(), pointwise).mean()
+    assert float(switched._pde_loss(coords)) == pytest.approx(float(expected), rel=1e-5)
+    cfg.loss.mass_power_until = 0.0
+    with pytest.raises(ValueError, match="mass_power_until"):
+        PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10)
 
 
 def test_strip_release_term_has_the_parabola_derivatives():

@@ -19,6 +19,9 @@ late_time: 0.3
 # (p = 1) rather than by their area in label space (0: off); the smoothed rim's thin tail is 40 % of a pile's labels
 # and 8 % of its mass. experiment=lagrangian uses p = 0.5 (README)
 mass_power: 0.0
+# ... only for points at t < mass_power_until (s; null: at every time): the thin tail's columns, which become the
+# front, are discounted while the release's stiff residuals last and count in full afterwards
+mass_power_until: null
 # model.frame=lagrangian: weight of the residual's moments over the whole mass at each label group's time (needs
 # data.label_time_groups): the total momentum's balance and the spreading's, which a pointwise mean square lets drift
 # (0: off; models/pinn_module._moment_loss, README)

@@ -46,6 +46,9 @@ rim_feature: true
 # lagrangian piles: one more input (r^2 - R0^2) / (R_labels^2 - R0^2), which keeps resolving the rim's outer tail
 # (r > R0 + 2 w) where the rim feature's tanh saturates: those columns become the front
 tail_feature: false
+# lagrangian piles: one more input tanh((R0^2 - r^2) / (2 R0 (w + c t))), c = sqrt(g_z H0), that widens with the
+# release's rarefaction fan (a dam break's map is self-similar in (R0 - r) / (c t)); the rim feature at t = 0
+fan_feature: false
 # lagrangian: h = h0 / max(J, floor), and (floor - J)_+ / floor penalised (a fold, J <= 0, has no meaning)
 jacobian_floor: 0.05
 # lagrangian: t_r > 0 builds the release's pressure acceleration into the map, Phi += t^2 exp(-t / t_r) / 2 (-g_z grad h0),

@@ -50,6 +50,7 @@ class ModelConfig:
     frame: str = "eulerian"
     rim_feature: bool = True
     tail_feature: bool = False
+    fan_feature: bool = False
     jacobian_floor: float = 0.05
     release_time: float = 0.0
     mirror_y: bool = False
@@ -61,6 +62,7 @@ class ModelConfig:
         _require(isinstance(self.mirror_y, bool), f"model.mirror_y={self.mirror_y!r} must be true or false")
         _require(isinstance(self.rim_feature, bool), f"model.rim_feature={self.rim_feature!r} must be true or false")
         _require(isinstance(self.tail_feature, bool), f"model.tail_feature={self.tail_feature!r} must be true or false")
+        _require(isinstance(self.fan_feature, bool), f"model.fan_feature={self.fan_feature!r} must be true or false")
         _number("model", "jacobian_floor", self.jacobian_floor)
         _require(0 < self.jacobian_floor < 1, f"model.jacobian_floor={self.jacobian_floor} must be in (0, 1)")
         _require(self.output_init in ("xavier", "zero"), f"model.output_init={self.output_init!r}: expected xavier|zero")
@@ -165,11 +167,15 @@ class LossConfig:
     mass_power: float = 0.0
     w_momentum: float = 0.0
     data_kernel_width: float = 0.5
+    mass_power_until: float | None = None
 
     def __post_init__(self):
         _require(isinstance(self.volume_within_reach, bool),
                  f"loss.volume_within_reach={self.volume_within_reach!r} must be true or false")
-        for f in (f for f in dataclasses.fields(self) if f.type != "bool"):  # the numeric keys
+        if self.mass_power_until is not None:
+            _number("loss", "mass_power_until", self.mass_power_until)
+            _require(self.mass_power_until > 0, f"loss.mass_power_until={self.mass_power_until} must be > 0 (s) or null")
+        for f in (f for f in dataclasses.fields(self) if f.type not in ("bool", "float | None")):  # the numeric keys
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
         _number("loss", "causal_chunks", self.causal_chunks, int)

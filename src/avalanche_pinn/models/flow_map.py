@@ -115,7 +115,8 @@ class LabelRegion:
 class FlowMapNetwork(nn.Module):
     def __init__(self, scene, width: int, depth: int, time_scale: float, time_warp: float, edge_width: float,
                  rim_feature: bool = True, output_init: str = "zero", jacobian_floor: float = 0.05,
-                 release_time: float = 0.0, mirror_y: bool = False, tail_feature: bool = False) -> None:
+                 release_time: float = 0.0, mirror_y: bool = False, tail_feature: bool = False,
+                 fan_feature: bool = False) -> None:
         super().__init__()
         if scene.dimension != 2:
             raise ValueError("model.frame=lagrangian is for 2D scenes")
@@ -128,6 +129,10 @@ class FlowMapNetwork(nn.Module):
         # a second label input, (r^2 - R0^2) / (R_labels^2 - R0^2): unlike the rim feature's tanh it does not saturate
         # over the smoothed rim's outer tail (r > R0 + 2 w), whose columns become the front and must stretch apart
         self.tail_feature = bool(tail_feature) and scene.kind == "pile2d" and self.edge_width > 0
+        # an input that widens with the release's rarefaction fan, tanh((R0^2 - r^2) / (2 R0 (w + c t))), c = sqrt(g_z H0):
+        # a dam break's map is self-similar in (R0 - r) / (c t), a ridge along r = R0 - c t in (X, t) that the layers
+        # would otherwise have to build from r and the time; the rim feature at t = 0, smooth over the pile once c t > R0
+        self.fan_feature = bool(fan_feature) and scene.kind == "pile2d" and self.edge_width > 0
         self.jacobian_floor = float(jacobian_floor)
         # > 0: the initial pressure acceleration built into the map (see _release)
         self.release_time = float(release_time)
@@ -139,7 +144,7 @@ class FlowMapNetwork(nn.Module):
             raise ValueError("model.mirror_y needs a scene mirror-symmetric about y = y_c")
         self.length = max(scene.H0, scene.R0)
         self.labels = LabelRegion(scene, self.edge_width)
-        sizes = [3 + int(self.rim_feature) + int(self.tail_feature)] + [int(width)] * int(depth) + [2]
+        sizes = [3 + int(self.rim_feature) + int(self.tail_feature) + int(self.fan_feature)] + [int(width)] * int(depth) + [2]
         self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
         for layer in self.layers:
             nn.init.xavier_uniform_(layer.weight)
@@ -175,7 +180,7 @@ class FlowMapNetwork(nn.Module):
         else:
             warped = variable(t, where.get(2, -1), n_dir, pairs)
         inputs.append(warped.shift(-t_max / 2).scale(2 / t_max))
-        if self.rim_feature or self.tail_feature:
+        if self.rim_feature or self.tail_feature or self.fan_feature:
             sc = self.scene
             dx = variable(X, where.get(0, -1), n_dir, pairs).shift(-sc.x_c)
             dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
@@ -185,6 +190,11 @@ class FlowMapNetwork(nn.Module):
             inputs.append(r2.scale(-scale).shift(sc.R0**2 * scale).tanh())
         if self.tail_feature:  # 0 at r = R0, 1 at the label disc's edge, -R0^2 / (R^2 - R0^2) at the centre
             inputs.append(r2.shift(-sc.R0**2).scale(1.0 / (self.labels.radius**2 - sc.R0**2)))
+        if self.fan_feature:  # tanh((R0^2 - r^2) / (2 R0 (w + c t)))
+            speed = math.sqrt(sc.g_z * sc.H0)
+            width = self.edge_width + speed * t
+            inverse = function_of(1.0 / width, -speed / width**2, 2.0 * speed**2 / width**3, where.get(2, -1), n_dir, pairs)
+            inputs.append((r2.scale(-1.0).shift(sc.R0**2) * inverse).scale(1.0 / (2.0 * sc.R0)).tanh())
         out = mlp_jet(self.layers, Jet.cat(inputs))
         if self.mirror_y:
             out = Jet.cat([out.columns(0, 1), out.columns(1, 2) * across])

@@ -61,7 +61,8 @@ class PINNModule(L.LightningModule):
                                       bool(model_cfg.get("rim_feature", True)), str(model_cfg.get("output_init", "zero")),
                                       float(model_cfg.get("jacobian_floor", 0.05)),
                                       float(model_cfg.get("release_time", 0.0)), bool(model_cfg.get("mirror_y", False)),
-                                      bool(model_cfg.get("tail_feature", False)))
+                                      bool(model_cfg.get("tail_feature", False)),
+                                      bool(model_cfg.get("fan_feature", False)))
             self._warped_time = lambda t: t
         elif self.hard_ic:
             self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge,
@@ -101,6 +102,12 @@ class PINNModule(L.LightningModule):
         self.late_time = float(loss_cfg.get("late_time", 0.3))
         # Lagrangian frame: the squared residuals weighted (h0(X) / H0)^p (0 = off)
         self.mass_power = float(loss_cfg.get("mass_power", 0.0)) if self.lagrangian else 0.0
+        # ... only at t < mass_power_until (null: at every time): the rim's thin tail, whose columns become the front,
+        # is discounted while its release residuals are stiff and counts in full afterwards
+        until = loss_cfg.get("mass_power_until", None)
+        self.mass_power_until = None if until is None else float(until)
+        if self.mass_power_until is not None and not self.mass_power_until > 0:
+            raise ValueError(f"loss.mass_power_until must be > 0 (s) or null, got {until}")
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
         # An exponential moving average of the weights over the Adam stage (0: off). With resampled points the raw
@@ -163,7 +170,10 @@ class PINNModule(L.LightningModule):
             pointwise = pointwise_fn(coords)
         if self.mass_power > 0:
             h0 = self.net._h0_derivatives(coords, order=1)[0]
-            pointwise = pointwise * (h0 / self.scene.H0).clamp_min(0.0).pow(self.mass_power)
+            weight = (h0 / self.scene.H0).clamp_min(0.0).pow(self.mass_power)
+            if self.mass_power_until is not None:
+                weight = torch.where(coords[:, -1] < self.mass_power_until, weight, torch.ones_like(weight))
+            pointwise = pointwise * weight
         if self.late_weight != 1.0 and not plain_mean:
             late = coords[:, -1] >= self.late_time
             pointwise = pointwise * torch.where(late, self.late_weight, 1.0).to(pointwise.dtype)
