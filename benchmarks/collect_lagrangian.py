@@ -110,6 +110,25 @@ RUNS = [
        "physics.velocity_smoothing=0.02 trainer.epochs=1500 optim.final_lr_factor=0.1") for s in (0, 1)],
     *[("c4", f"outputs/s16_mp1/seed{s}", "experiment=lagrangian_data loss.mass_power=1") for s in range(10)],
     *[("c4", f"outputs/s16_ts15/seed{s}", "experiment=lagrangian_data model.hard_ic_time=0.015") for s in range(4)],
+    # session 17 (outputs/s17_<name>/seedS; experiment=lagrangian_data at 0467ad0 plus one change each; same box make)
+    *[("c4", f"outputs/s17_{name}/seed{s}", f"experiment=lagrangian_data {overrides}")
+      for name, overrides, seeds in [
+          ("mpu01", "loss.mass_power_until=0.01", (0, 1)),
+          ("mpu02", "loss.mass_power_until=0.02", (0, 1)),
+          ("mpu05", "loss.mass_power_until=0.05", (0, 1)),
+          ("mpu02lw3", "loss.mass_power_until=0.02 loss.late_weight=3", (0, 1)),
+          ("mpu02wd30", "loss.mass_power_until=0.02 loss.w_data=30", (0, 1)),
+          ("fan", "model.fan_feature=true", (0, 1)),
+          ("fanmpu02", "model.fan_feature=true loss.mass_power_until=0.02", (0, 1)),
+          ("lts03", "data.log_time_scale=0.03", (0, 1)),
+          ("lts003", "data.log_time_scale=0.003", (0, 1)),
+          ("n8000", "data.n_collocation=8000", (0, 1)),
+          ("flr01", "optim.final_lr_factor=0.1", (0, 1, 3, 7)),
+          ("ema999", "optim.ema_decay=0.999", (0, 1)),
+          ("e600", "trainer.epochs=600 optim.final_lr_factor=0.398", (3, 7)),
+          ("lr5e4", "optim.lr=5e-4", (3, 7)),
+          ("rad4", "data.residual_pool=4", (0, 1, 3, 7)),
+      ] for s in seeds],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):
 # python train.py -m experiment=lagrangian seed=S +ablation=<a>,<b>,... hydra.sweep.dir=multirun/lagrangian_ablation_<x>_seedS

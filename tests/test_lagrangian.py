@@ -460,6 +460,10 @@ def test_mass_power_weights_each_label_by_its_initial_depth():
     assert 0 < int(early.sum()) < len(early)
     expected = torch.where(early, pointwise * (h0 / scene.H0).sqrt(), pointwise).mean()
     assert float(switched._pde_loss(coords)) == pytest.approx(float(expected), rel=1e-5)
+    # residual-based resampling scores the same weighted integrand whose mean the loss is
+    assert torch.allclose(switched.squared_residual(coords),
+                          torch.where(early, pointwise * (h0 / scene.H0).sqrt(), pointwise), rtol=1e-5)
+    assert torch.allclose(plain.squared_residual(coords), pointwise)
     cfg.loss.mass_power_until = 0.0
     with pytest.raises(ValueError, match="mass_power_until"):
         PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10)

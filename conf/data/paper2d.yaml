@@ -31,7 +31,8 @@ ic_focus_fraction: 0.0
 volume_times: 4
 volume_grid: [48, 32]
 # residual-based adaptive resampling (RAD, Wu et al. 2023): at each resample draw residual_pool candidates per point and
-# keep n_collocation with probability r^residual_k / mean + residual_c (r: squared PDE residual); 0: off
+# keep n_collocation with probability r^residual_k / mean + residual_c (r: squared PDE residual, weighted as the loss
+# weights it: loss.mass_power, loss.late_weight); 0: off
 residual_pool: 0
 residual_k: 1.0
 residual_c: 1.0

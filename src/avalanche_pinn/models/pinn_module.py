@@ -153,10 +153,26 @@ class PINNModule(L.LightningModule):
         return sum(r.square() for r in self.residuals(coords).values())
 
     def squared_residual(self, coords: torch.Tensor) -> torch.Tensor:
-        """The pointwise squared residual, without a graph to the weights (scoring resampling candidates)."""
+        """The pointwise squared residual as the loss weights it (the mass weight, the late weight; not the causal
+        weights), without a graph to the weights: residual-based resampling (data.residual_pool) then draws points
+        where the loss's own integrand is large, not where a label the loss discounts has a large residual."""
         # forward tangents need no autograd graph; the reverse strategies differentiate the network
         with torch.no_grad() if self.strategy == "forward" else torch.enable_grad():
-            return self._pde_pointwise(coords).detach()
+            return self._weighted(self._pde_pointwise(coords).detach(), coords)
+
+    def _weighted(self, pointwise: torch.Tensor, coords: torch.Tensor, plain_mean: bool = False) -> torch.Tensor:
+        """The squared residuals times the configured pointwise weights: (h0 / H0)^p (before mass_power_until) and
+        late_weight at t >= late_time (not when plain_mean)."""
+        if self.mass_power > 0:
+            h0 = self.net._h0_derivatives(coords, order=1)[0]
+            weight = (h0 / self.scene.H0).clamp_min(0.0).pow(self.mass_power)
+            if self.mass_power_until is not None:
+                weight = torch.where(coords[:, -1] < self.mass_power_until, weight, torch.ones_like(weight))
+            pointwise = pointwise * weight
+        if self.late_weight != 1.0 and not plain_mean:
+            late = coords[:, -1] >= self.late_time
+            pointwise = pointwise * torch.where(late, self.late_weight, 1.0).to(pointwise.dtype)
+        return pointwise
 
     def _pde_loss(self, coords: torch.Tensor, plain_mean: bool = False,
                   pointwise: torch.Tensor | None = None) -> torch.Tensor:
@@ -168,15 +184,7 @@ class PINNModule(L.LightningModule):
                     self._compiled_pde = torch.compile(self._pde_pointwise)
                 pointwise_fn = self._compiled_pde
             pointwise = pointwise_fn(coords)
-        if self.mass_power > 0:
-            h0 = self.net._h0_derivatives(coords, order=1)[0]
-            weight = (h0 / self.scene.H0).clamp_min(0.0).pow(self.mass_power)
-            if self.mass_power_until is not None:
-                weight = torch.where(coords[:, -1] < self.mass_power_until, weight, torch.ones_like(weight))
-            pointwise = pointwise * weight
-        if self.late_weight != 1.0 and not plain_mean:
-            late = coords[:, -1] >= self.late_time
-            pointwise = pointwise * torch.where(late, self.late_weight, 1.0).to(pointwise.dtype)
+        pointwise = self._weighted(pointwise, coords, plain_mean)
         # Adam stage only: the weights move with every evaluation, and L-BFGS's line search needs one fixed objective
         # (with them it stalls at its first step)
         if plain_mean or self.causal_eps <= 0 or self.global_step >= self.adam_steps:
