@@ -127,7 +127,8 @@ RUNS = [
           ("ema999", "optim.ema_decay=0.999", (0, 1)),
           ("e600", "trainer.epochs=600 optim.final_lr_factor=0.398", (3, 7)),
           ("lr5e4", "optim.lr=5e-4", (3, 7)),
-          ("rad4", "data.residual_pool=4", (0, 1, 3, 7)),
+          ("rad4", "data.residual_pool=4 (at 0467ad0: RAD scored the unweighted residual)", (0, 1, 3, 7)),
+          ("radw4", "data.residual_pool=4 (RAD scores the mass-weighted residual)", tuple(range(10))),
       ] for s in seeds],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):

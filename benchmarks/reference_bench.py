@@ -59,7 +59,7 @@ def run_one(spec: dict) -> dict:
 
     scene = _scene(spec["case"])
     s = _settings(spec.get("mode", "unity"), dx=spec["dx"], wet_box=spec.get("wet_box", True),
-                  threads=spec.get("threads", 1), n_snapshots=2)
+                  threads=spec.get("threads", 1), n_snapshots=spec.get("n_snapshots", 2))
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # imports (numpy, torch via scenes, ...)
     t0 = time.perf_counter()
     r = solve_2d(scene, s)
@@ -81,8 +81,8 @@ def run_one(spec: dict) -> dict:
         "rss_before_solve_mb": round(rss0, 1),
         "load_avg_1min": round(os.getloadavg()[0], 2),
     }
-    if spec.get("save"):
-        np.save(spec["save"], r.h[-1])
+    if spec.get("save"):  # the final deposit, or every snapshot (n_snapshots > 2)
+        np.save(spec["save"], r.h if spec.get("n_snapshots", 2) > 2 else r.h[-1])
     return out
 
 
@@ -130,18 +130,24 @@ def bench_speed(quick: bool = False) -> list[dict]:
 
 
 def bench_convergence(quick: bool = False) -> list[dict]:
-    """C4 final deposit at dx = 20, 10, 5 (and 2.5) mm against the finest run (block-averaged onto each grid)."""
+    """C4 final deposit at dx = 20, 10, 5 (and 2.5) mm against the finest run (block-averaged onto each grid), and the
+    wetted-area IoU against it at the evaluation's snapshot times (the PINN's metric, between two solutions of one
+    model: what a score against the reference can mean)."""
     import tempfile
 
     import numpy as np
+
+    from avalanche_pinn.evaluation.metrics import iou, wetted_mask
 
     dxs = [0.02, 0.01, 0.005] if quick else [0.02, 0.01, 0.005, 0.0025]
     tmp = Path(tempfile.mkdtemp(prefix="refbench_"))
     runs = []
     for dx in dxs:
-        spec = dict(case="c4", mode="unity", dx=dx, wet_box=True, threads=1, save=str(tmp / f"h_{dx}.npy"))
+        spec = dict(case="c4", mode="unity", dx=dx, wet_box=True, threads=1, save=str(tmp / f"h_{dx}.npy"),
+                    n_snapshots=20)  # the reference's default: the 22 times every 2D metric is scored at
         r = _sub(spec)
-        r["h"] = np.load(spec["save"])
+        r["h_all"] = np.load(spec["save"])
+        r["h"] = r["h_all"][-1]
         runs.append(r)
         print(f"convergence: dx={dx} -> {r['wall_s']} s, area {r['area_final_m2']:.4f} m^2", flush=True)
     fine = runs[-1]
@@ -157,10 +163,14 @@ def bench_convergence(quick: bool = False) -> list[dict]:
         # the deposit's thin film: the share of the mass at or below the wet threshold (H0 / 50), which the wetted
         # area and the IoU do not see, and the deepest cell -- a film that shrank with dx would be numerical
         film = float(r["h"][r["h"] <= threshold].sum() / r["h"].sum())
+        coarse_all = fine["h_all"].reshape(-1, nx, f, ny, f).mean(axis=(2, 4))
+        ious = iou(wetted_mask(r["h_all"], threshold), wetted_mask(coarse_all, threshold))
         rows.append({k: r[k] for k in ("case", "mode", "dx", "grid", "wall_s", "steps", "peak_rss_mb", "area_final_m2",
                                        "load_avg_1min")}
                     | {"l1_error_vs_finest_m3": err, "l1_error_rel": err / vol, "finest_dx": fine["dx"],
-                       "film_mass_share_final": film, "h_max_final_m": float(r["h"].max())})
+                       "film_mass_share_final": film, "h_max_final_m": float(r["h"].max()),
+                       "iou_mean_vs_finest": float(np.mean(ious)), "iou_final_vs_finest": float(ious[-1]),
+                       "n_snapshots": len(ious)})
     _write_csv("reference_convergence.csv", rows)
     return rows
 
