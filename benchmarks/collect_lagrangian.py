@@ -129,6 +129,8 @@ RUNS = [
           ("lr5e4", "optim.lr=5e-4", (3, 7)),
           ("rad4", "data.residual_pool=4 (at 0467ad0: RAD scored the unweighted residual)", (0, 1, 3, 7)),
           ("radw4", "data.residual_pool=4 (RAD scores the mass-weighted residual)", tuple(range(10))),
+          ("radw4lw3", "data.residual_pool=4 loss.late_weight=3", (0, 1, 2, 3)),
+          ("radw4c3", "data.residual_pool=4 data.residual_c=3", tuple(range(10))),
       ] for s in seeds],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):
