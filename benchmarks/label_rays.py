@@ -20,11 +20,9 @@ RADII = (0.0, 0.2, 0.4, 0.6, 0.7, 0.8, 0.9, 0.95, 1.0, 1.05, 1.1, 1.2, 1.3)  # x
 RAYS = {"+x (downslope)": 0.0, "-x (upslope)": math.pi, "+y (cross-slope)": math.pi / 2}
 
 
-def rays(run: str, times: list[float]) -> pd.DataFrame:
-    cfg, module, _ = load_run(run)
+def rays(module, times: list[float]) -> pd.DataFrame:
+    """The table for a Lagrangian run's module (pipeline.load_run)."""
     net = module.scored_net.eval()
-    if not hasattr(net, "labels"):
-        raise SystemExit(f"{run}: not a Lagrangian run (model.frame={cfg.model.get('frame', 'eulerian')})")
     sc = net.scene
     r0 = torch.tensor(RADII, dtype=torch.float32) * sc.R0
     rows = []
@@ -45,17 +43,15 @@ def rays(run: str, times: list[float]) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def reference_centreline(run: str, times: list[float], spacing: float = 0.04) -> pd.DataFrame:
+def reference_centreline(ref, scene, times: list[float], spacing: float = 0.04) -> pd.DataFrame:
     """The reference's h (mm) and u (m/s) on y = y_c every `spacing` m where it is wet, at the snapshots nearest `times`."""
-    cfg, module, _ = load_run(run)
-    ref = load_or_compute(module.scene, cfg.reference)
-    j = int(abs(ref.y - module.scene.y_c).argmin())
+    j = int(abs(ref.y - scene.y_c).argmin())
     step = max(1, round(spacing / float(ref.x[1] - ref.x[0])))
     rows = []
     for t in times:
         k = int(abs(ref.t - t).argmin())
         for i in range(0, len(ref.x), step):
-            if ref.h[k, i, j] > module.scene.wet_threshold / 10:
+            if ref.h[k, i, j] > scene.wet_threshold / 10:
                 rows.append({"t_s": float(ref.t[k]), "x_m": round(float(ref.x[i]), 3), "h_mm": 1e3 * float(ref.h[k, i, j]),
                              "u_m_s": float(ref.u[k, i, j])})
     return pd.DataFrame(rows)
@@ -67,8 +63,11 @@ def main() -> None:
     ap.add_argument("--times", type=float, nargs="+", default=[0.01, 0.05, 0.1, 0.2, 0.3, 0.5, 0.95])
     a = ap.parse_args()
     torch.set_num_threads(1)
+    cfg, module, _ = load_run(a.run)
+    if not hasattr(module.net, "labels"):
+        raise SystemExit(f"{a.run}: not a Lagrangian run (model.frame={cfg.model.get('frame', 'eulerian')})")
     with torch.no_grad():
-        frame = rays(a.run, a.times)
+        frame = rays(module, a.times)
     pd.set_option("display.width", 200)
     for ray, part in frame.groupby("ray", sort=False):
         print(ray)
@@ -76,7 +75,8 @@ def main() -> None:
         print(part.drop(columns="ray").pivot(index="t_s", columns="label_r_R0", values=["residual_g"]).round(2).to_string())
         print(part.drop(columns="ray").pivot(index="t_s", columns="label_r_R0", values=["distance_m", "h_mm"]).round(3).to_string())
     print("reference, centreline (where h > H0 / 500)")
-    print(reference_centreline(a.run, a.times).pivot(index="t_s", columns="x_m", values=["u_m_s"]).round(2).to_string())
+    ref = load_or_compute(module.scene, cfg.reference)
+    print(reference_centreline(ref, module.scene, a.times).pivot(index="t_s", columns="x_m", values=["u_m_s"]).round(2).to_string())
 
 
 if __name__ == "__main__":

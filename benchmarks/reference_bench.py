@@ -81,8 +81,8 @@ def run_one(spec: dict) -> dict:
         "rss_before_solve_mb": round(rss0, 1),
         "load_avg_1min": round(os.getloadavg()[0], 2),
     }
-    if spec.get("save"):  # the final deposit, or every snapshot (n_snapshots > 2)
-        np.save(spec["save"], r.h if spec.get("n_snapshots", 2) > 2 else r.h[-1])
+    if spec.get("save"):  # every snapshot's depth (time, x, y)
+        np.save(spec["save"], r.h)
     return out
 
 
@@ -146,29 +146,28 @@ def bench_convergence(quick: bool = False) -> list[dict]:
         spec = dict(case="c4", mode="unity", dx=dx, wet_box=True, threads=1, save=str(tmp / f"h_{dx}.npy"),
                     n_snapshots=20)  # the reference's default: the 22 times every 2D metric is scored at
         r = _sub(spec)
-        r["h_all"] = np.load(spec["save"])
-        r["h"] = r["h_all"][-1]
+        r["h"] = np.load(spec["save"])  # (time, x, y) at the evaluation's snapshot times
         runs.append(r)
         print(f"convergence: dx={dx} -> {r['wall_s']} s, area {r['area_final_m2']:.4f} m^2", flush=True)
     fine = runs[-1]
     threshold = _scene("c4").wet_threshold
     rows = []
     for r in runs:
-        f = fine["h"].shape[0] // r["h"].shape[0]
-        nx, ny = r["h"].shape
-        hf = fine["h"].reshape(nx, f, ny, f).mean(axis=(1, 3))
+        n_t, nx, ny = r["h"].shape
+        f = fine["h"].shape[1] // nx
+        fine_here = fine["h"].reshape(n_t, nx, f, ny, f).mean(axis=(2, 4))  # the finest run block-averaged onto this grid
+        h, hf = r["h"][-1], fine_here[-1]  # the final deposits
         cell = r["dx"] * r["dx"]
-        err = float(np.abs(r["h"] - hf).sum() * cell)
+        err = float(np.abs(h - hf).sum() * cell)
         vol = float(hf.sum() * cell)
         # the deposit's thin film: the share of the mass at or below the wet threshold (H0 / 50), which the wetted
         # area and the IoU do not see, and the deepest cell -- a film that shrank with dx would be numerical
-        film = float(r["h"][r["h"] <= threshold].sum() / r["h"].sum())
-        coarse_all = fine["h_all"].reshape(-1, nx, f, ny, f).mean(axis=(2, 4))
-        ious = iou(wetted_mask(r["h_all"], threshold), wetted_mask(coarse_all, threshold))
+        film = float(h[h <= threshold].sum() / h.sum())
+        ious = iou(wetted_mask(r["h"], threshold), wetted_mask(fine_here, threshold))
         rows.append({k: r[k] for k in ("case", "mode", "dx", "grid", "wall_s", "steps", "peak_rss_mb", "area_final_m2",
                                        "load_avg_1min")}
                     | {"l1_error_vs_finest_m3": err, "l1_error_rel": err / vol, "finest_dx": fine["dx"],
-                       "film_mass_share_final": film, "h_max_final_m": float(r["h"].max()),
+                       "film_mass_share_final": film, "h_max_final_m": float(h.max()),
                        "iou_mean_vs_finest": float(np.mean(ious)), "iou_final_vs_finest": float(ious[-1]),
                        "n_snapshots": len(ious)})
     _write_csv("reference_convergence.csv", rows)
