@@ -28,3 +28,42 @@ def test_sheet_diagnostics_area_share_counts_cells_over_one_millimetre():
     out = sheet_diagnostics(h, np.array([0.1]), 0.001)
     assert out["area_share_over_1mm_final"] == pytest.approx(0.25)
     assert out["sheet_mass_share_final"] == pytest.approx(0.0005 / 0.0025)
+
+
+def test_student_t_quantiles_match_the_tables():
+    """Two-sided 95 % points from any statistics table (df 1, 2, 4, 9, 19, 1000) and the median."""
+    from benchmarks.seed_statistics import student_t_cdf, student_t_quantile
+    for df, expected in [(1, 12.7062), (2, 4.3027), (4, 2.7764), (9, 2.2622), (19, 2.0930), (1000, 1.9623)]:
+        assert student_t_quantile(0.975, df) == pytest.approx(expected, abs=2e-4)
+    assert student_t_quantile(0.025, 9) == pytest.approx(-2.2622, abs=2e-4)
+    assert student_t_cdf(0.0, 5) == pytest.approx(0.5)
+    assert student_t_cdf(1.0, 1) == pytest.approx(0.75, abs=1e-9)  # Cauchy: 1/2 + atan(1)/pi
+    with pytest.raises(ValueError):
+        student_t_quantile(1.0, 3)
+
+
+def test_seed_table_interval_and_verdicts():
+    """Ten seeds at 0.70 +- 0.01 clear 0.69 by their interval; five at 0.66-0.74 reach it but not clearly; a
+    group of three is left out; a failed run does not count."""
+    import pandas as pd
+    from benchmarks.seed_statistics import mean_interval, seed_table
+    tight = 0.70 + 0.01 * np.array([1, -1] * 5)
+    wide = np.array([0.66, 0.68, 0.70, 0.72, 0.74])
+    rows = [dict(case="c4", overrides="tight", epochs=750, seed=s, status="ok", iou_mean=v, rmse_h_global_m=0.004,
+                 train_time_s=100.0) for s, v in enumerate(tight)]
+    rows += [dict(case="c4", overrides="wide", epochs=750, seed=s, status="ok", iou_mean=v, rmse_h_global_m=0.004 + s * 1e-4,
+                  train_time_s=50.0) for s, v in enumerate(wide)]
+    rows += [dict(case="c4", overrides="few", epochs=750, seed=s, status="ok", iou_mean=0.9, rmse_h_global_m=0.001,
+                  train_time_s=1.0) for s in range(3)]
+    rows.append(dict(case="c4", overrides="wide", epochs=750, seed=9, status="failed", iou_mean=0.0,
+                     rmse_h_global_m=1.0, train_time_s=1.0))
+    table = seed_table(pd.DataFrame(rows), bar_iou=0.69, bar_rmse=0.0067).set_index("overrides")
+    assert list(table.index) == ["tight", "wide"]
+    half = 2.2622 * np.std(tight, ddof=1) / np.sqrt(10)
+    assert table.loc["tight", "iou_ci95_low"] == pytest.approx(0.70 - half, abs=1e-6)
+    assert bool(table.loc["tight", "clearly_above_paper_iou"]) and not bool(table.loc["wide", "clearly_above_paper_iou"])
+    assert table.loc["wide", "n_seeds"] == 5 and table.loc["wide", "n_at_or_above_paper_iou"] == 3
+    assert table.loc["wide", "t_vs_paper_iou"] == pytest.approx(0.01 / (np.std(wide, ddof=1) / np.sqrt(5)))
+    assert bool(table.loc["wide", "clearly_below_paper_rmse"])
+    mean, low, high = mean_interval(np.array([1.0, 3.0]))
+    assert (mean, low, high) == pytest.approx((2.0, 2.0 - 12.7062, 2.0 + 12.7062), abs=1e-3)
