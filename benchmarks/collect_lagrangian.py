@@ -19,6 +19,8 @@ from benchmarks.collect_seeds import sheet_diagnostics
 
 TARGET = Path("benchmarks/results/lagrangian_summary.csv")
 # (case, run folder, overrides beyond experiment=lagrangian case=... seed=...)
+# session 18's small network: a quarter of the width, an eighth of the points, four times the epochs
+SMALL = "trainer.epochs=3000 model.width=16 data.n_collocation=500 data.residual_pool=2 data.resample_every=20"
 RUNS = [
     ("c4", "outputs/s10_rel5/seed0", "(before the preset: its values as overrides)"),
     ("c4", "outputs/s10_rel5/seed1", "(before the preset: its values as overrides)"),
@@ -131,6 +133,19 @@ RUNS = [
           ("radw4", "data.residual_pool=4 (RAD scores the mass-weighted residual)", tuple(range(10))),
           ("radw4lw3", "data.residual_pool=4 loss.late_weight=3", (0, 1, 2, 3)),
           ("radw4c3", "data.residual_pool=4 data.residual_c=3", tuple(range(10))),
+      ] for s in seeds],
+    # session 18 (outputs/s18_<name>/seedS; the experiment named, at bd74ca1, plus the overrides; same box make)
+    *[("c4", f"outputs/s18_{name}/seed{s}", overrides)
+      for name, overrides, seeds in [
+          ("data", "experiment=lagrangian_data (seeds 10-19 at bd74ca1)", tuple(range(10, 20))),
+          ("free", "experiment=lagrangian (seeds 10-19 at bd74ca1)", tuple(range(10, 20))),
+          ("small", f"experiment=lagrangian_data {SMALL}", tuple(range(20))),
+          ("proj02", "experiment=lagrangian_data physics.friction_law=projection physics.velocity_smoothing=0.02",
+           (0, 1)),
+          ("proj005", "experiment=lagrangian_data physics.friction_law=projection physics.velocity_smoothing=0.005",
+           (0, 1)),
+          ("mirror", "experiment=lagrangian_data model.mirror_y=true", (0, 1, 3, 7)),
+          ("smallmir", f"experiment=lagrangian_data {SMALL} model.mirror_y=true", (0, 1, 3, 4)),
       ] for s in seeds],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):

@@ -20,6 +20,14 @@ from benchmarks.run import PAPER_C4
 SOURCE = Path("benchmarks/results/lagrangian_summary.csv")
 TARGET = Path("benchmarks/results/lagrangian_seed_statistics.csv")
 MIN_SEEDS = 5
+# settings run in two sessions whose code does the same arithmetic for them (the commits in between touched options
+# these runs leave off): their seeds pooled into one more row, named here, beside the rows of each part
+POOLS = {
+    "experiment=lagrangian_data (seeds 0-9 at d66db9a, 10-19 at bd74ca1)":
+        ["experiment=lagrangian_data (rerun at d66db9a)", "experiment=lagrangian_data (seeds 10-19 at bd74ca1)"],
+    "experiment=lagrangian (seeds 0-9 at d66db9a, 10-19 at bd74ca1)":
+        ["experiment=lagrangian (rerun at d66db9a)", "experiment=lagrangian (seeds 10-19 at bd74ca1)"],
+}
 
 
 def student_t_cdf(t: float, df: int) -> float:
@@ -64,10 +72,14 @@ def mean_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float
 
 
 def seed_table(summary: pd.DataFrame, bar_iou: float = PAPER_C4["iou_mean"],
-               bar_rmse: float = PAPER_C4["rmse_h_global_m"], min_seeds: int = MIN_SEEDS) -> pd.DataFrame:
-    """One row per (case, overrides, epochs) group of finished runs with at least min_seeds distinct seeds."""
+               bar_rmse: float = PAPER_C4["rmse_h_global_m"], min_seeds: int = MIN_SEEDS,
+               pools: dict[str, list[str]] | None = None) -> pd.DataFrame:
+    """One row per (case, overrides, epochs) group of finished runs with at least min_seeds distinct seeds, then one
+    per pool (name: the overrides labels whose runs it joins)."""
     finished = summary[summary.status == "ok"].copy()
     finished["overrides"] = finished.overrides.fillna("")
+    pooled = [finished[finished.overrides.isin(labels)].assign(overrides=name) for name, labels in (pools or {}).items()]
+    finished = pd.concat([finished, *pooled], ignore_index=True)
     rows = []
     for (case, overrides, epochs), group in finished.groupby(["case", "overrides", "epochs"], sort=False):
         group = group.drop_duplicates("seed")
@@ -76,14 +88,16 @@ def seed_table(summary: pd.DataFrame, bar_iou: float = PAPER_C4["iou_mean"],
         iou = group.iou_mean.to_numpy()
         mean, low, high = mean_interval(iou)
         rmse, rmse_low, rmse_high = mean_interval(group.rmse_h_global_m.to_numpy())
-        t_statistic = (mean - bar_iou) / (iou.std(ddof=1) / math.sqrt(len(iou)))
+        spread = float(iou.std(ddof=1))
+        t_statistic = (mean - bar_iou) / (spread / math.sqrt(len(iou))) if spread > 0 else math.nan
         rows.append({"case": case, "overrides": overrides, "epochs": epochs, "n_seeds": len(group),
                      "seeds": " ".join(str(s) for s in sorted(group.seed)),
                      "iou_mean": mean, "iou_ci95_low": low, "iou_ci95_high": high,
-                     "iou_std": float(iou.std(ddof=1)), "iou_min": float(iou.min()), "iou_max": float(iou.max()),
+                     "iou_std": spread, "iou_min": float(iou.min()), "iou_max": float(iou.max()),
                      "n_at_or_above_paper_iou": int((iou >= bar_iou).sum()),
                      "t_vs_paper_iou": t_statistic,
-                     "p_one_sided_vs_paper_iou": 1.0 - student_t_cdf(t_statistic, len(iou) - 1),
+                     "p_one_sided_vs_paper_iou": (1.0 - student_t_cdf(t_statistic, len(iou) - 1)
+                                                  if spread > 0 else math.nan),
                      "clearly_above_paper_iou": bool(low > bar_iou),
                      "rmse_h_global_m": rmse, "rmse_ci95_low": rmse_low, "rmse_ci95_high": rmse_high,
                      "clearly_below_paper_rmse": bool(rmse_high < bar_rmse),
@@ -92,7 +106,7 @@ def seed_table(summary: pd.DataFrame, bar_iou: float = PAPER_C4["iou_mean"],
 
 
 def main() -> None:
-    table = seed_table(pd.read_csv(SOURCE))
+    table = seed_table(pd.read_csv(SOURCE), pools=POOLS)
     TARGET.parent.mkdir(parents=True, exist_ok=True)
     table.to_csv(TARGET, index=False)
     print(table.drop(columns=["seeds"]).round(4).to_string(index=False))

@@ -67,3 +67,14 @@ def test_seed_table_interval_and_verdicts():
     assert bool(table.loc["wide", "clearly_below_paper_rmse"])
     mean, low, high = mean_interval(np.array([1.0, 3.0]))
     assert (mean, low, high) == pytest.approx((2.0, 2.0 - 12.7062, 2.0 + 12.7062), abs=1e-3)
+
+
+def test_seed_table_pools_two_labels_into_one_more_row():
+    import pandas as pd
+    from benchmarks.seed_statistics import seed_table
+    rows = [dict(case="c4", overrides=label, epochs=750, seed=s, status="ok", iou_mean=v, rmse_h_global_m=0.004,
+                 train_time_s=1.0) for label, seeds, v in [("a", range(5), 0.7), ("b", range(5, 10), 0.8)] for s in seeds]
+    table = seed_table(pd.DataFrame(rows), pools={"a+b": ["a", "b"]}).set_index("overrides")
+    assert list(table.index) == ["a", "b", "a+b"]
+    assert table.loc["a+b", "n_seeds"] == 10 and table.loc["a+b", "iou_mean"] == pytest.approx(0.75)
+    assert table.loc["a+b", "seeds"] == " ".join(str(s) for s in range(10))
