@@ -601,3 +601,14 @@ def test_residual_moments_over_time_at_release_are_gravity_alone():
         assert moments[k][0] == pytest.approx(0.0, abs=1e-9)
     assert moments["mean_square_g2"][0] == pytest.approx(math.sin(math.radians(15.0)) ** 2, rel=1e-9)
     assert abs(moments["first_xx_g"][1]) > 1e-3  # 10 ms on, the unbalanced pressure spreads the pile
+
+
+def test_lagrangian_data_small_is_the_data_preset_with_a_small_network_few_points_and_more_epochs():
+    small, data = compose(["experiment=lagrangian_data_small"]), compose(["experiment=lagrangian_data"])
+    validate(small)
+    assert (small.model.width, small.data.n_collocation, small.trainer.epochs) == (16, 500, 3000)
+    assert (small.data.residual_pool, small.data.resample_every) == (2, 20)
+    for key in ["model.width", "data.n_collocation", "trainer.epochs", "data.residual_pool", "data.resample_every"]:
+        section, name = key.split(".")
+        small[section][name] = data[section][name]
+    assert small == data
