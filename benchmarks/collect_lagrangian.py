@@ -146,6 +146,8 @@ RUNS = [
            (0, 1)),
           ("mirror", "experiment=lagrangian_data model.mirror_y=true", (0, 1, 3, 7)),
           ("smallmir", f"experiment=lagrangian_data {SMALL} model.mirror_y=true", (0, 1, 3, 4)),
+          ("tw003", "experiment=lagrangian_data model.time_warp=0.003", (0, 1)),
+          ("tw03", "experiment=lagrangian_data model.time_warp=0.03", (0, 1)),
       ] for s in seeds],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):

@@ -3,7 +3,7 @@
 # a quarter of the width, an eighth of the points, four times the epochs, the points redrawn every 20 steps from a
 # pool of twice as many, kept by their weighted residual (RAD, data.residual_pool). C4, seeds 0-9 (session 18, one
 # torch thread, two runs side by side): mean IoU 70.3 % (67.1-74.3 %) against the preset's 71.2 % on the same seeds,
-# RMSE 3.7-4.6 mm, in 69-74 s of training each against the preset's 139-182 s (README, "2D in the Lagrangian frame";
+# RMSE 3.7-4.6 mm, in 69-74 s of training each against the preset's 143-182 s (README, "2D in the Lagrangian frame";
 # train_time_s, not a benchmark). Measured on C4 only.
 defaults:
   - lagrangian_data
