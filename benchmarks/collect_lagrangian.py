@@ -148,6 +148,8 @@ RUNS = [
           ("smallmir", f"experiment=lagrangian_data {SMALL} model.mirror_y=true", (0, 1, 3, 4)),
           ("tw003", "experiment=lagrangian_data model.time_warp=0.003", (0, 1)),
           ("tw03", "experiment=lagrangian_data model.time_warp=0.03", (0, 1)),
+          ("smallproj", "experiment=lagrangian_data_small physics.friction_law=projection "
+           "physics.velocity_smoothing=0.005", tuple(range(10))),
       ] for s in seeds],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):
