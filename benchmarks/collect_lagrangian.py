@@ -139,7 +139,8 @@ RUNS = [
       for name, overrides, seeds in [
           ("data", "experiment=lagrangian_data (seeds 10-19 at bd74ca1)", tuple(range(10, 20))),
           ("free", "experiment=lagrangian (seeds 10-19 at bd74ca1)", tuple(range(10, 20))),
-          ("small", f"experiment=lagrangian_data {SMALL}", tuple(range(10))),
+          # seeds 10-19 ran as experiment=lagrangian_data_small, the same config (tests/test_lagrangian.py)
+          ("small", f"experiment=lagrangian_data {SMALL}", tuple(range(20))),
           ("proj02", "experiment=lagrangian_data physics.friction_law=projection physics.velocity_smoothing=0.02",
            (0, 1)),
           ("proj005", "experiment=lagrangian_data physics.friction_law=projection physics.velocity_smoothing=0.005",
