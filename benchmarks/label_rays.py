@@ -12,7 +12,6 @@ import math
 import pandas as pd
 import torch
 
-from avalanche_pinn.models.jet import PAIRS_3D
 from avalanche_pinn.pipeline import load_run
 from avalanche_pinn.reference.api import load_or_compute
 
@@ -31,8 +30,7 @@ def rays(module, times: list[float]) -> pd.DataFrame:
         h0 = net.initial_depth(X, Y)[0]
         for t in times:
             coords = torch.stack([X, Y, torch.full_like(X, t)], 1)
-            residuals = net.residuals(coords, module.constants)
-            jet = net._jet(coords, (0, 1, 2), PAIRS_3D)
+            residuals, jet = net.residuals_and_jet(coords, module.constants)
             (x_X, y_X), (x_Y, y_Y) = jet.d[0].T, jet.d[1].T
             jac = (x_X * y_Y - x_Y * y_X).clamp_min(net.jacobian_floor)
             distance = (jet.value - torch.tensor([sc.x_c, sc.y_c])).norm(dim=1)

@@ -250,11 +250,15 @@ class FlowMapNetwork(nn.Module):
                                                                 self.edge_width, order))
         return self._h0_cache[2]
 
-    def residuals(self, coords: torch.Tensor, constants, with_positions: bool = False):
-        """flow_map_residuals at coords; with_positions: also the positions Phi (N, 2), as (residuals, positions)."""
+    def residuals_and_jet(self, coords: torch.Tensor, constants) -> tuple[dict[str, torch.Tensor], Jet]:
+        """flow_map_residuals at coords and the map's jet they came from (positions, first and second derivatives)."""
         jet = self._jet(coords, (0, 1, 2), PAIRS_3D)
         h0, (h0_X, h0_Y), _ = self._h0_derivatives(coords, order=3 if self.release_time > 0 else 1)
-        residuals = flow_map_residuals(jet.d, jet.dd, h0, h0_X, h0_Y, constants, self.jacobian_floor)
+        return flow_map_residuals(jet.d, jet.dd, h0, h0_X, h0_Y, constants, self.jacobian_floor), jet
+
+    def residuals(self, coords: torch.Tensor, constants, with_positions: bool = False):
+        """flow_map_residuals at coords; with_positions: also the positions Phi (N, 2), as (residuals, positions)."""
+        residuals, jet = self.residuals_and_jet(coords, constants)
         return (residuals, jet.value) if with_positions else residuals
 
     def residual_moments_over_time(self, times: np.ndarray, constants, spacing: float,
