@@ -76,6 +76,24 @@ def footprint(scene, ref, pred, scalars_area):
     return fig
 
 
+def wet_fraction(scene, ref, fraction: np.ndarray, n_members: int):
+    """The final deposit's share of ensemble members wetted per cell, with the reference's footprint over it."""
+    thr = scene.wet_threshold
+    fig, ax = plt.subplots(figsize=(6.6, 4.2))
+    mesh = ax.pcolormesh(ref.x, ref.y, np.ma.masked_equal(fraction[-1], 0.0).T, cmap="viridis", vmin=0, vmax=1,
+                         shading="nearest")
+    fig.colorbar(mesh, ax=ax, label=f"share of the {n_members} members with h > {thr * 1000:.1f} mm")
+    ax.contour(ref.x, ref.y, (ref.h[-1] > thr).T.astype(float), levels=[0.5], colors="r")
+    ax.plot([], [], "r-", label="reference footprint")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"final deposit: where the members are wet (t = {ref.t[-1]:.2f} s)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
 def diagnostics(series):
     t = series["t"]
     fig, axes = plt.subplots(2, 3, figsize=(13, 7))

@@ -1,0 +1,113 @@
+"""The ensemble of finished 2D runs: its fields (mass and momentum kept), its scoring, and its input checks."""
+import json
+
+import numpy as np
+import pytest
+from omegaconf import OmegaConf
+
+from avalanche_pinn import io
+from avalanche_pinn.evaluation import ensemble
+from conftest import compose
+from test_end_to_end_2d import TINY_2D
+
+
+def _fields(rng, nt=3, nx=5, ny=4):
+    h = np.maximum(rng.normal(0.01, 0.01, (nt, nx, ny)), 0.0)
+    return {"h": h, "u": rng.normal(size=h.shape), "v": rng.normal(size=h.shape)}
+
+
+def test_combine_keeps_volume_and_momentum():
+    rng = np.random.default_rng(0)
+    members = [_fields(rng) for _ in range(3)]
+    members[0]["h"][:, 0, 0] = members[1]["h"][:, 0, 0] = members[2]["h"][:, 0, 0] = 0.0  # dry in every member
+    out = ensemble.combine(members, threshold=0.01)
+    # volume: the ensemble's is the members' mean; momentum: sum h u over the members, per cell
+    np.testing.assert_allclose(out["h"].sum(axis=(1, 2)), np.mean([m["h"].sum(axis=(1, 2)) for m in members], axis=0))
+    for key in ("u", "v"):
+        np.testing.assert_allclose(3 * out["h"] * out[key], sum(m["h"] * m[key] for m in members), atol=1e-15)
+        assert (out[key][:, 0, 0] == 0).all()
+    wet = sum((m["h"] > 0.01).astype(float) for m in members) / 3
+    np.testing.assert_array_equal(out["wet_fraction"], wet)
+    np.testing.assert_allclose(out["h_std"], np.std([m["h"] for m in members], axis=0))
+
+
+def test_combine_needs_two_members():
+    with pytest.raises(ensemble.EnsembleError, match="at least 2"):
+        ensemble.combine([_fields(np.random.default_rng(0))], threshold=0.01)
+
+
+def _fake_run(run_dir, cfg, fields, case="c4", status="ok", iou=0.5, train_time=10.0):
+    """A finished run's folder as train.py leaves it (config, fields.npz, metrics.json)."""
+    (run_dir / ".hydra").mkdir(parents=True)
+    OmegaConf.save(cfg, run_dir / ".hydra" / "config.yaml")
+    io.write_npz(run_dir / "fields.npz", **fields)
+    io.write_json(run_dir / "metrics.json", {"case": case, "status": status, "iou_mean": iou,
+                                             "rmse_h_global_m": 0.001, "train_time_s": train_time})
+    return run_dir
+
+
+@pytest.fixture(scope="module")
+def tiny_c4():
+    from avalanche_pinn.reference.api import load_or_compute
+    from avalanche_pinn.scenes import build_scene
+
+    cfg = compose(["case=c4", *TINY_2D])
+    return cfg, load_or_compute(build_scene(cfg.case), cfg.reference)
+
+
+def _reference_fields(ref, factor):
+    return {"x": ref.x, "y": ref.y, "t": ref.t, "h": factor * ref.h, "u": ref.u, "v": ref.v}
+
+
+def test_ensemble_of_two_runs_scores_against_the_reference(tmp_path, tiny_c4):
+    cfg, ref = tiny_c4
+    # two members 30 % too deep and 30 % too shallow: their mean is the reference itself
+    runs = [_fake_run(tmp_path / f"run{k}", cfg, _reference_fields(ref, f), iou=0.6 + 0.1 * k)
+            for k, f in enumerate((1.3, 0.7))]
+    out = tmp_path / "ens"
+    assert ensemble.main([str(r) for r in runs] + ["--out", str(out)]) == 0
+    scalars = json.loads((out / "metrics.json").read_text())
+    assert scalars["kind"] == "ensemble" and scalars["n_members"] == 2
+    assert scalars["rmse_h_global_m"] == pytest.approx(0.0, abs=1e-12)
+    assert scalars["iou_mean"] == pytest.approx(1.0) and scalars["iou_mean_majority"] < 1.0  # 0.7 h dries some cells
+    assert scalars["member_iou_mean_mean"] == pytest.approx(0.65) and scalars["train_time_s_total"] == 20.0
+    fields = np.load(out / "fields.npz")
+    np.testing.assert_allclose(fields["h"], ref.h)
+    np.testing.assert_allclose(fields["u"], ref.u, atol=1e-12)
+    assert {"h_std", "wet_fraction", "x", "y", "t", "v"} <= set(fields.files)
+    for name in ("footprint", "wet_fraction", "error_vs_time"):
+        assert (out / "figures" / f"{name}.png").stat().st_size > 1000
+
+
+def test_a_multirun_folder_expands_to_its_jobs(tmp_path, tiny_c4):
+    cfg, ref = tiny_c4
+    for k in range(3):
+        _fake_run(tmp_path / "sweep" / str(k), cfg, _reference_fields(ref, 1.0))
+    assert [p.name for p in ensemble.member_dirs([tmp_path / "sweep"])] == ["0", "1", "2"]
+
+
+@pytest.mark.parametrize("spoil, message", [
+    ("failed", "run status 'failed'"),
+    ("case", "case 'c1', the first run's is 'c4'"),
+    ("grid", "its x grid differs"),
+    ("no_metrics", "no metrics.json"),
+    ("twice", "listed twice"),
+    ("one", "at least 2 runs"),
+    ("missing", "no such folder"),
+])
+def test_bad_members_fail_before_any_output(tmp_path, tiny_c4, capsys, spoil, message):
+    cfg, ref = tiny_c4
+    good = _fake_run(tmp_path / "good", cfg, _reference_fields(ref, 1.0))
+    fields = _reference_fields(ref, 1.0)
+    if spoil == "grid":
+        fields["x"] = fields["x"] + 0.01
+    other = _fake_run(tmp_path / "other", cfg, fields, status="failed" if spoil == "failed" else "ok",
+                      case="c1" if spoil == "case" else "c4")
+    if spoil == "no_metrics":
+        (other / "metrics.json").unlink()
+    args = {"twice": [good, good], "one": [good], "missing": [good, tmp_path / "nowhere"]}.get(spoil, [good, other])
+    out = tmp_path / "ens"
+    assert ensemble.main([str(a) for a in args] + ["--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and len(err.splitlines()) == 1
+    assert not out.exists()
