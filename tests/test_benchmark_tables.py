@@ -78,3 +78,30 @@ def test_seed_table_pools_two_labels_into_one_more_row():
     assert list(table.index) == ["a", "b", "a+b"]
     assert table.loc["a+b", "n_seeds"] == 10 and table.loc["a+b", "iou_mean"] == pytest.approx(0.75)
     assert table.loc["a+b", "seeds"] == " ".join(str(s) for s in range(10))
+
+
+def test_ensemble_groups_are_disjoint_runs_of_consecutive_seeds():
+    from benchmarks.ensemble_statistics import disjoint_groups
+    assert disjoint_groups(list(range(7)), 3) == [[0, 1, 2], [3, 4, 5]]
+    assert disjoint_groups(list(range(4)), 1) == [[0], [1], [2], [3]]
+    assert disjoint_groups(list(range(2)), 3) == []
+    with pytest.raises(ValueError):
+        disjoint_groups([1, 2], 0)
+
+
+def test_ensemble_table_margin_over_spread_and_interval():
+    import pandas as pd
+    from benchmarks.ensemble_statistics import ensemble_table
+    from benchmarks.seed_statistics import mean_interval
+    iou = [0.72, 0.74, 0.73, 0.75]
+    rows = pd.DataFrame([dict(setting="s", k=3, members=str(i), iou_mean=v, iou_mean_majority=v + 0.01,
+                              rmse_h_global_m=0.004, area_excess_pct=p, train_time_s_total=300.0)
+                         for i, (v, p) in enumerate(zip(iou, (-5, 0, 5, 10)))]
+                        + [dict(setting="s", k=5, members="0", iou_mean=0.8, iou_mean_majority=0.8,
+                                rmse_h_global_m=0.004, area_excess_pct=0, train_time_s_total=500.0)])
+    table = ensemble_table(rows, bar_iou=0.69).set_index("k")
+    assert list(table.index) == [3]  # one group of 5 has no interval
+    assert table.loc[3, "iou_ci95_low"] == pytest.approx(mean_interval(np.array(iou))[1])
+    assert table.loc[3, "margin_over_spread"] == pytest.approx((0.735 - 0.69) / np.std(iou, ddof=1))
+    assert table.loc[3, "n_at_or_above_paper_iou"] == 4 and table.loc[3, "iou_majority_mean"] == pytest.approx(0.745)
+    assert (table.loc[3, "area_excess_pct_min"], table.loc[3, "area_excess_pct_max"]) == (-5, 10)

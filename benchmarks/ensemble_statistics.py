@@ -1,0 +1,102 @@
+"""Ensembles of C4 runs: does averaging k seeds' depths beat the paper's numbers, and by more than the spread?
+
+Each setting's seeds, in seed order, are cut into disjoint groups of k consecutive seeds (0..k-1, k..2k-1, ...; a
+short last group is dropped), fixed before any ensemble was scored. Every group is scored as one run by
+avalanche_pinn.evaluation.ensemble (written to outputs/ensembles/<setting>_k<k>/<first seed>-<last seed>/), and
+benchmarks/results/lagrangian_ensembles.csv gets one row per group, lagrangian_ensemble_statistics.csv one per
+(setting, k) with seed_statistics' interval and verdict columns (k = 1 is the single runs themselves).
+outputs/ is not in git: a setting whose folders are gone keeps no rows. Usage: python -m benchmarks.ensemble_statistics
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from avalanche_pinn.evaluation import ensemble
+from benchmarks.run import PAPER_C4
+from benchmarks.seed_statistics import mean_interval, student_t_cdf
+
+ROWS = Path("benchmarks/results/lagrangian_ensembles.csv")
+TARGET = Path("benchmarks/results/lagrangian_ensemble_statistics.csv")
+OUT = Path("outputs/ensembles")
+SIZES = (1, 3, 5)
+# setting -> its run folders in seed order (the presets' C4 seeds; README "2D in the Lagrangian frame")
+SETTINGS = {
+    "lagrangian_data": [f"outputs/s16_base/seed{s}" for s in range(10)]
+    + [f"outputs/s18_data/seed{s}" for s in range(10, 20)] + [f"outputs/s19_data/seed{s}" for s in range(20, 30)],
+    "lagrangian": [f"outputs/s16_free/seed{s}" for s in range(10)]
+    + [f"outputs/s18_free/seed{s}" for s in range(10, 20)] + [f"outputs/s19_free/seed{s}" for s in range(20, 30)],
+    "lagrangian_data_small": [f"outputs/s18_small/seed{s}" for s in range(20)],
+}
+
+
+def disjoint_groups(items: list, size: int) -> list[list]:
+    """items cut into consecutive groups of `size`; a short last group is dropped."""
+    if size < 1:
+        raise ValueError(f"group size {size} must be at least 1")
+    return [items[i:i + size] for i in range(0, len(items) - size + 1, size)]
+
+
+def _single_row(run_dir: Path) -> dict:
+    import json
+
+    scalars = json.loads((run_dir / "metrics.json").read_text())
+    return {"iou_mean": scalars["iou_mean"], "iou_mean_majority": scalars["iou_mean"],
+            "rmse_h_global_m": scalars["rmse_h_global_m"], "area_excess_pct": scalars["area_excess_pct"],
+            "train_time_s_total": scalars["train_time_s"]}
+
+
+def ensemble_rows(settings: dict[str, list[str]], sizes=SIZES, out: Path = OUT) -> pd.DataFrame:
+    rows = []
+    for setting, dirs in settings.items():
+        finished = [Path(d) for d in dirs if (Path(d) / "metrics.json").is_file()]
+        for size in sizes:
+            for group in disjoint_groups(finished, size):
+                label = f"{group[0].name}-{group[-1].name}" if size > 1 else group[0].name
+                if size == 1:
+                    scalars = _single_row(group[0])
+                else:
+                    scalars = ensemble.evaluate(group, out / f"{setting}_k{size}" / label, draw_figures=False)
+                rows.append({"setting": setting, "k": size, "members": label,
+                             **{key: scalars[key] for key in ("iou_mean", "iou_mean_majority", "rmse_h_global_m",
+                                                              "area_excess_pct", "train_time_s_total")}})
+    return pd.DataFrame(rows)
+
+
+def ensemble_table(rows: pd.DataFrame, bar_iou: float = PAPER_C4["iou_mean"]) -> pd.DataFrame:
+    """Per (setting, k): mean IoU with its 95 % interval over the disjoint groups, spread, t and p against bar_iou."""
+    table = []
+    for (setting, size), group in rows.groupby(["setting", "k"], sort=False):
+        if len(group) < 2:
+            continue
+        iou = group.iou_mean.to_numpy()
+        mean, low, high = mean_interval(iou)
+        spread = float(iou.std(ddof=1))
+        t_statistic = (mean - bar_iou) / (spread / math.sqrt(len(iou))) if spread > 0 else math.nan
+        table.append({"setting": setting, "k": size, "n_groups": len(group), "iou_mean": mean,
+                      "iou_ci95_low": low, "iou_ci95_high": high, "iou_std": spread, "iou_min": float(iou.min()),
+                      "n_at_or_above_paper_iou": int((iou >= bar_iou).sum()),
+                      "p_one_sided_vs_paper_iou": 1.0 - student_t_cdf(t_statistic, len(iou) - 1) if spread > 0 else math.nan,
+                      "margin_over_spread": (mean - bar_iou) / spread if spread > 0 else math.nan,
+                      "iou_majority_mean": float(group.iou_mean_majority.mean()),
+                      "rmse_h_global_m": float(group.rmse_h_global_m.mean()),
+                      "area_excess_pct_min": float(group.area_excess_pct.min()),
+                      "area_excess_pct_max": float(group.area_excess_pct.max()),
+                      "train_time_s_total_mean": float(group.train_time_s_total.mean())})
+    return pd.DataFrame(table)
+
+
+def main() -> None:
+    rows = ensemble_rows(SETTINGS)
+    ROWS.parent.mkdir(parents=True, exist_ok=True)
+    rows.to_csv(ROWS, index=False)
+    table = ensemble_table(rows)
+    table.to_csv(TARGET, index=False)
+    print(table.round(4).to_string(index=False))
+
+
+if __name__ == "__main__":
+    main()
