@@ -11,7 +11,8 @@
   paper's accuracy (rmse_h_mean <= 4.3e-2 and rmse_u_wet_mean <= 7.9e-2) and ten times below it, and the ratio.
 - reference: the finite-volume solver (benchmarks/reference_bench.py): speed, grid convergence, areas.
 - c4: experiment=c4_cpu against the reference: RMSE and IoU against training time; time to RMSE <= 6.7 mm and
-  IoU >= 69 %.
+  IoU >= 69 %. With --c4-ensemble K: K seeds of the preset, --c4-parallel at a time, and their ensemble
+  (avalanche_pinn.evaluation.ensemble): the wall time to the ensemble's metrics.
 - allocator: trainer.keep_freed_memory off and on (benchmarks/allocator.py): training and kernel time, same loss.
 Each training job runs in its own subprocess so its peak memory (max RSS) is its own. The machine is named in every
 table and figure; timings are only comparable on an otherwise idle machine (the load average is recorded).
@@ -48,28 +49,51 @@ def machine_label(gpu: bool) -> str:
     return info.get("gpu", "GPU") if gpu else f"{info['cpu']}, {info['torch_threads']} threads"
 
 
-def train_job(name: str, overrides: list[str], gpu: bool, env: dict | None = None) -> dict:
-    """Run train.py in a subprocess (environment `env`, default this one's); returns metrics, validation history,
-    wall time, peak RSS, user and kernel CPU time and minor page faults."""
+def _launch(name: str, overrides: list[str], gpu: bool, env: dict | None) -> tuple[subprocess.Popen, dict]:
     run_dir = RUNS / name
     args = [sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", "trainer.progress_bar=false",
             f"trainer.accelerator={'gpu' if gpu else 'cpu'}", *overrides]
     print(f"[bench] {name}: {' '.join(overrides)}", flush=True)
-    started = time.perf_counter()
-    load = os.getloadavg()[0]
     proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - started
+    return proc, {"name": name, "run_dir": run_dir, "started": time.perf_counter(), "load_avg_1min": os.getloadavg()[0]}
+
+
+def _finish(proc: subprocess.Popen, job: dict, status: int, usage) -> dict:
+    wall = time.perf_counter() - job["started"]
     stderr = proc.stderr.read()
-    metrics_path = run_dir / "metrics.json"
+    proc.stderr.close()
+    proc.returncode = os.waitstatus_to_exitcode(status)  # reaped by os.wait4: tell Popen, so it does not wait again
+    metrics_path = job["run_dir"] / "metrics.json"
     metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {"status": "failed"}
     if status != 0 or metrics.get("status") != "ok":
-        print(f"[bench] {name} failed: {stderr.strip().splitlines()[-1:] }", flush=True)
-    history_path = run_dir / "validation_history.csv"
+        print(f"[bench] {job['name']} failed: {stderr.strip().splitlines()[-1:] }", flush=True)
+    history_path = job["run_dir"] / "validation_history.csv"
     history = pd.read_csv(history_path) if history_path.is_file() else pd.DataFrame()
-    return {"name": name, "metrics": metrics, "history": history, "wall_s": wall,
-            "peak_rss_mb": usage.ru_maxrss / 1024, "load_avg_1min": load, "user_cpu_s": usage.ru_utime,
+    return {"name": job["name"], "run_dir": job["run_dir"], "metrics": metrics, "history": history, "wall_s": wall,
+            "peak_rss_mb": usage.ru_maxrss / 1024, "load_avg_1min": job["load_avg_1min"], "user_cpu_s": usage.ru_utime,
             "kernel_cpu_s": usage.ru_stime, "minor_page_faults": usage.ru_minflt}
+
+
+def train_jobs(jobs: list[tuple[str, list[str]]], gpu: bool, parallel: int = 1, env: dict | None = None) -> list[dict]:
+    """Run train.py once per (name, overrides), `parallel` subprocesses at a time (environment `env`, default this
+    one's); returns per job, in the given order: metrics, validation history, wall time, peak RSS, user and kernel CPU
+    time and minor page faults (each job's own: os.wait4 reports the child's resource usage)."""
+    pending, running, done = list(jobs), {}, {}
+    while pending or running:
+        while pending and len(running) < max(1, parallel):
+            name, overrides = pending.pop(0)
+            proc, job = _launch(name, overrides, gpu, env)
+            running[proc.pid] = (proc, job)
+        pid, status, usage = os.wait4(-1, 0)
+        if pid in running:
+            proc, job = running.pop(pid)
+            done[job["name"]] = _finish(proc, job, status, usage)
+    return [done[name] for name, _ in jobs]
+
+
+def train_job(name: str, overrides: list[str], gpu: bool, env: dict | None = None) -> dict:
+    """One train.py subprocess (see train_jobs)."""
+    return train_jobs([(name, overrides)], gpu, env=env)[0]
 
 
 def time_to(history: pd.DataFrame, bars: dict[str, float], factor: float = 1.0) -> float:
@@ -174,12 +198,50 @@ def bench_c4(args) -> None:
         fig.savefig(RESULTS / f"c4{tag}_time_to_accuracy{'_gpu' if args.gpu else ''}.png", dpi=110)
 
 
+def bench_c4_ensemble(args) -> None:
+    """K seeds of the C4 preset, P at a time (cores / P torch threads each), then their ensemble scored: the wall
+    time from the first start to the ensemble's metrics, against the ensemble's error."""
+    from avalanche_pinn.evaluation import ensemble
+
+    size, parallel = int(args.c4_ensemble), max(1, int(args.c4_parallel))
+    threads = max(1, (os.cpu_count() or 1) // parallel)
+    env = {**os.environ, "OMP_NUM_THREADS": str(threads)}
+    tag = f"c4_{args.c4_experiment}_ensemble{size}"
+    over = [f"experiment={args.c4_experiment}", *args.c4_overrides]
+    started = time.perf_counter()
+    load = os.getloadavg()[0]
+    members = train_jobs([(f"{tag}_seed{s}", [*over, f"seed={s}"]) for s in range(size)], args.gpu, parallel, env)
+    trained = time.perf_counter()
+    failed = [r["name"] for r in members if r["metrics"].get("status") != "ok"]
+    if failed:
+        raise SystemExit(f"[bench] {tag}: members failed: {', '.join(failed)}")
+    scalars = ensemble.evaluate([r["run_dir"] for r in members], RUNS / tag, draw_figures=True)
+    finished = time.perf_counter()
+    row = {"configuration": tag, "overrides": " ".join(over), "members": size, "parallel": parallel,
+           "threads_per_member": threads, "wall_s_total": finished - started, "wall_s_training": trained - started,
+           "scoring_s": finished - trained,
+           "member_train_time_s_mean": float(np.mean([r["metrics"]["train_time_s"] for r in members])),
+           "iou_mean": scalars["iou_mean"], "iou_mean_majority": scalars["iou_mean_majority"],
+           "rmse_h_global_m": scalars["rmse_h_global_m"], "area_excess_pct": scalars["area_excess_pct"],
+           "volume_ratio_final": scalars["volume_ratio_final"],
+           "member_iou_mean": " ".join(f"{v:.4f}" for v in scalars["member_iou_mean"]),
+           "member_iou_mean_mean": scalars["member_iou_mean_mean"],
+           "peak_rss_mb_per_member_max": round(max(r["peak_rss_mb"] for r in members), 1),
+           "measured_on": time.strftime("%Y-%m-%d"), "load_avg_1min": load,
+           "machine": machine_label(args.gpu).rsplit(",", 1)[0] + f", {parallel} x {threads} threads"}
+    pd.DataFrame([row]).to_csv(RESULTS / f"{tag}{'_gpu' if args.gpu else ''}.csv", index=False)
+    print(pd.DataFrame([row]).T.to_string(header=False))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="derivatives,sh1d,reference,c4,allocator")
     parser.add_argument("--c4-experiment", default="c4_cpu", help="the preset of the C4 run (c4_cpu | data_free)")
     parser.add_argument("--c4-overrides", nargs="*", default=[],
                         help="extra train.py overrides for the C4 run, e.g. trainer.epochs=12000 (the error-vs-time curve)")
+    parser.add_argument("--c4-ensemble", type=int, default=0,
+                        help="K > 1: train seeds 0..K-1 of the C4 preset and score their ensemble (c4_<preset>_ensembleK.csv)")
+    parser.add_argument("--c4-parallel", type=int, default=2, help="ensemble members trained at a time")
     parser.add_argument("--gpu", action="store_true")
     parser.add_argument("--sh1d-jobs", nargs="*", default=["paper_faithful", "paper_settings_forward", "sh1d_fast"],
                         help="which 1D runs (the 20k-epoch paper_settings_forward takes ~40 min on 2 cores)")
@@ -197,7 +259,7 @@ def main() -> None:
     if "reference" in only and not args.gpu:
         subprocess.run([sys.executable, "-m", "benchmarks.reference_bench"], cwd=ROOT, check=True)
     if "c4" in only:
-        bench_c4(args)
+        bench_c4_ensemble(args) if args.c4_ensemble > 1 else bench_c4(args)
     if "allocator" in only and not args.gpu:  # trainer.keep_freed_memory off / on (benchmarks/allocator.py)
         subprocess.run([sys.executable, "-m", "benchmarks.allocator"], cwd=ROOT, check=True)
 
