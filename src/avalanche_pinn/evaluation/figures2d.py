@@ -67,10 +67,15 @@ def footprint(scene, ref, pred, scalars_area):
     a_pred, a_ref = scalars_area
     ax.plot([], [], "k-", label=f"reference: {a_ref:.4f} m²")
     ax.plot([], [], "r--", label=f"PINN: {a_pred:.4f} m²")
+    return _plan_view(fig, ax, f"final footprint, h > H0/50 = {thr * 1000:.1f} mm")
+
+
+def _plan_view(fig, ax, title: str):
+    """Equal axes in metres, the title and a legend: the look of every map of the slope."""
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"final footprint, h > H0/50 = {thr * 1000:.1f} mm")
+    ax.set_title(title)
     ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
@@ -85,13 +90,7 @@ def wet_fraction(scene, ref, fraction: np.ndarray, n_members: int):
     fig.colorbar(mesh, ax=ax, label=f"share of the {n_members} members with h > {thr * 1000:.1f} mm")
     ax.contour(ref.x, ref.y, (ref.h[-1] > thr).T.astype(float), levels=[0.5], colors="r")
     ax.plot([], [], "r-", label="reference footprint")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title(f"final deposit: where the members are wet (t = {ref.t[-1]:.2f} s)")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return fig
+    return _plan_view(fig, ax, f"final deposit: where the members are wet (t = {ref.t[-1]:.2f} s)")
 
 
 def diagnostics(series):
