@@ -152,6 +152,12 @@ RUNS = [
           ("smallproj", "experiment=lagrangian_data_small physics.friction_law=projection "
            "physics.velocity_smoothing=0.005", tuple(range(10))),
       ] for s in seeds],
+    # session 19 (outputs/s19_<name>/seedS, at f02ba8c: the same arithmetic as bd74ca1 for these presets)
+    *[("c4", f"outputs/s19_{name}/seed{s}", overrides)
+      for name, overrides, seeds in [
+          ("data", "experiment=lagrangian_data (seeds 20-29 at f02ba8c)", tuple(range(20, 30))),
+          ("free", "experiment=lagrangian (seeds 20-29 at f02ba8c)", tuple(range(20, 30))),
+      ] for s in seeds],
 ]
 # the preset's ablation on C4, one ingredient changed at a time (session 15; README "2D in the Lagrangian frame"):
 # python train.py -m experiment=lagrangian seed=S +ablation=<a>,<b>,... hydra.sweep.dir=multirun/lagrangian_ablation_<x>_seedS

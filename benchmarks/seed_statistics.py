@@ -27,6 +27,12 @@ POOLS = {
         ["experiment=lagrangian_data (rerun at d66db9a)", "experiment=lagrangian_data (seeds 10-19 at bd74ca1)"],
     "experiment=lagrangian (seeds 0-9 at d66db9a, 10-19 at bd74ca1)":
         ["experiment=lagrangian (rerun at d66db9a)", "experiment=lagrangian (seeds 10-19 at bd74ca1)"],
+    "experiment=lagrangian_data (seeds 0-29: d66db9a, bd74ca1, f02ba8c)":
+        ["experiment=lagrangian_data (rerun at d66db9a)", "experiment=lagrangian_data (seeds 10-19 at bd74ca1)",
+         "experiment=lagrangian_data (seeds 20-29 at f02ba8c)"],
+    "experiment=lagrangian (seeds 0-29: d66db9a, bd74ca1, f02ba8c)":
+        ["experiment=lagrangian (rerun at d66db9a)", "experiment=lagrangian (seeds 10-19 at bd74ca1)",
+         "experiment=lagrangian (seeds 20-29 at f02ba8c)"],
 }
 
 

@@ -111,3 +111,17 @@ def test_bad_members_fail_before_any_output(tmp_path, tiny_c4, capsys, spoil, me
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and message in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_a_seed_sweep_gets_its_ensemble_and_other_sweeps_do_not(tmp_path, tiny_c4):
+    from avalanche_pinn import report
+
+    cfg, ref = tiny_c4
+    for name, overrides in (("seeds", lambda k: [f"seed={k}"]), ("widths", lambda k: [f"seed={k}", f"model.width={8 * (k + 1)}"])):
+        for k, factor in enumerate((1.2, 0.8)):
+            run = _fake_run(tmp_path / name / str(k), cfg, _reference_fields(ref, factor))
+            OmegaConf.save(OmegaConf.create(overrides(k)), run / ".hydra" / "overrides.yaml")
+        report.aggregate(tmp_path / name, figures=False)
+    scalars = json.loads((tmp_path / "seeds" / report.ENSEMBLE / "metrics.json").read_text())
+    assert scalars["n_members"] == 2 and scalars["rmse_h_global_m"] == pytest.approx(0.0, abs=1e-12)
+    assert not (tmp_path / "widths" / report.ENSEMBLE).exists()

@@ -17,6 +17,9 @@ sweep folder:
   volume and data terms, no reference), its metrics, the number of restarts and their summed training time (the
   cost of the selected result). Ranked by the physics alone, nothing in the choice looks at the answer; a ranking,
   not a guarantee (on C4 without data it correlates weakly with the IoU: README).
+- ``ensemble/`` (when only seeds are swept and every job is a finished 2D run): the jobs' ensemble, scored as one
+  run (avalanche_pinn.evaluation.ensemble: mean depth, ``metrics.json`` with ``iou_mean_majority``, ``fields.npz``
+  with ``wet_fraction``).
 - ``figures/*.png``: ``sensitivity*.png`` (error mean +- std and wall time against each swept value, one row per
   swept key: the layout of the paper's Appendix A), ``rmse_vs_N.png`` (when ``data.obs_per_profile`` is swept: the
   minimum-data study), ``seed_spread.png`` and ``profiles_across_seeds.png`` (when seeds are swept: repeatability).
@@ -44,6 +47,7 @@ SUMMARY = "summary.csv"
 BY_SETTING = "summary_by_setting.csv"
 SELECTED = "selected.csv"
 SELECT_BY = "holdout_loss"
+ENSEMBLE = "ensemble"
 FIGURES = "figures"
 SEED_KEY = "seed"
 N_KEY = "data.obs_per_profile"
@@ -621,7 +625,33 @@ def aggregate(sweep_dir: str | Path, figures: bool = True):
         log.warning("job %s %s: %s", row["job"], row["status"], row.get("reason"))
     if figures:
         draw_figures(frame, sweep_dir)
+    ensemble_of_seeds(frame, sweep_dir, figures=figures)
     return frame
+
+
+def ensemble_of_seeds(frame, sweep_dir: Path, figures: bool = True) -> dict | None:
+    """A seeds-only sweep of finished 2D runs: their ensemble in <sweep>/ensemble/ (its scalars); else None."""
+    from .evaluation import ensemble
+
+    jobs = frame[frame["status"] == "ok"] if len(frame) else frame
+    if swept_keys(frame) != [SEED_KEY] or len(jobs) < 2 or len(jobs) < len(frame):
+        return None
+    run_dirs = [sweep_dir / str(d) for d in jobs["job_dir"]]
+    if not all((d / "fields.npz").is_file() for d in run_dirs):
+        return None
+    import numpy as np
+
+    with np.load(run_dirs[0] / "fields.npz") as first:
+        if "y" not in first.files:  # ensembles are scored against a 2D reference; 1D sweeps have none
+            return None
+    try:
+        scalars = ensemble.evaluate(run_dirs, sweep_dir / ENSEMBLE, draw_figures=figures)
+    except ensemble.EnsembleError as err:
+        log.warning("no ensemble of %s: %s", sweep_dir, err)
+        return None
+    log.info("ensemble of %d seeds: mean IoU %.1f %% (members %.1f %% on average) -> %s", len(run_dirs),
+             100 * scalars["iou_mean"], 100 * scalars["member_iou_mean_mean"], sweep_dir / ENSEMBLE)
+    return scalars
 
 
 def _preload() -> None:
