@@ -194,3 +194,17 @@ def test_submitit_local_launcher_runs_a_job(tmp_path, tiny_overrides):
     assert result.returncode == 0, result.stderr[-3000:]
     assert list(pd.read_csv(tmp_path / report.SUMMARY)["status"]) == ["ok"]
 
+
+
+def test_a_seed_sweep_of_2d_runs_ends_with_their_ensemble(tmp_path):
+    result = run_sweep(tmp_path, "experiment=lagrangian", "trainer.epochs=4", "data.n_collocation=64", "model.width=8",
+                       "model.depth=2", "trainer.val_every=2", "trainer.ckpt_every=2", "trainer.log_every=2",
+                       "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=5",
+                       "reference.progress=false", *FAST, "seed=0,1")
+    assert result.returncode == 0, result.stderr[-3000:]
+    members = [pd.read_json(tmp_path / job / "metrics.json", typ="series") for job in ("0", "1")]
+    ensemble = pd.read_json(tmp_path / report.ENSEMBLE / "metrics.json", typ="series")
+    assert ensemble["kind"] == "ensemble" and ensemble["n_members"] == 2
+    assert ensemble["member_iou_mean"] == pytest.approx([m["iou_mean"] for m in members])
+    # each member keeps the pile's volume, so their mean depth does too
+    assert ensemble["volume_ratio_final"] == pytest.approx(members[0]["volume_ratio_final"], rel=1e-6)
