@@ -5,7 +5,7 @@ short last group is dropped), fixed before any ensemble was scored. Every group 
 avalanche_pinn.evaluation.ensemble (written to outputs/ensembles/<setting>_k<k>/<first seed>-<last seed>/), and
 benchmarks/results/lagrangian_ensembles.csv gets one row per group, lagrangian_ensemble_statistics.csv one per
 (setting, k) with seed_statistics' interval and verdict columns (k = 1 is the single runs themselves).
-outputs/ is not in git: a setting whose folders are gone keeps no rows. Usage: python -m benchmarks.ensemble_statistics
+outputs/ is not in git: a group with a member gone (or unfinished) is skipped, and says so. Usage: python -m benchmarks.ensemble_statistics
 """
 from __future__ import annotations
 
@@ -40,6 +40,13 @@ def disjoint_groups(items: list, size: int) -> list[list]:
     return [items[i:i + size] for i in range(0, len(items) - size + 1, size)]
 
 
+def _finished(run_dir: Path) -> bool:
+    import json
+
+    path = run_dir / "metrics.json"
+    return path.is_file() and json.loads(path.read_text()).get("status") == "ok"
+
+
 def _single_row(run_dir: Path) -> dict:
     import json
 
@@ -52,10 +59,13 @@ def _single_row(run_dir: Path) -> dict:
 def ensemble_rows(settings: dict[str, list[str]], sizes=SIZES, out: Path = OUT) -> pd.DataFrame:
     rows = []
     for setting, dirs in settings.items():
-        finished = [Path(d) for d in dirs if (Path(d) / "metrics.json").is_file()]
         for size in sizes:
-            for group in disjoint_groups(finished, size):
+            # grouped by seed first, so that a missing run drops its own group and shifts no other
+            for group in disjoint_groups([Path(d) for d in dirs], size):
                 label = f"{group[0].name}-{group[-1].name}" if size > 1 else group[0].name
+                if not all(_finished(run) for run in group):
+                    print(f"{setting} k={size} {label}: skipped (a member is missing or did not finish)")
+                    continue
                 if size == 1:
                     scalars = _single_row(group[0])
                 else:
@@ -91,6 +101,9 @@ def ensemble_table(rows: pd.DataFrame, bar_iou: float = PAPER_C4["iou_mean"]) ->
 
 def main() -> None:
     rows = ensemble_rows(SETTINGS)
+    if rows.empty:  # a clone without outputs/: keep the committed tables
+        print(f"no finished runs of {', '.join(SETTINGS)} under outputs/: {ROWS} and {TARGET} left as they are")
+        return
     ROWS.parent.mkdir(parents=True, exist_ok=True)
     rows.to_csv(ROWS, index=False)
     table = ensemble_table(rows)

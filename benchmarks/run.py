@@ -51,22 +51,28 @@ def machine_label(gpu: bool) -> str:
 
 def _launch(name: str, overrides: list[str], gpu: bool, env: dict | None) -> tuple[subprocess.Popen, dict]:
     run_dir = RUNS / name
+    run_dir.mkdir(parents=True, exist_ok=True)
+    # a previous benchmark's metrics in the same folder must not pass for this run's if it dies before writing any
+    (run_dir / "metrics.json").unlink(missing_ok=True)
     args = [sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", "trainer.progress_bar=false",
             f"trainer.accelerator={'gpu' if gpu else 'cpu'}", *overrides]
     print(f"[bench] {name}: {' '.join(overrides)}", flush=True)
-    proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    return proc, {"name": name, "run_dir": run_dir, "started": time.perf_counter(), "load_avg_1min": os.getloadavg()[0]}
+    stderr = open(run_dir / "bench_stderr.log", "w")  # a file, not a pipe: a chatty child cannot block on it
+    proc = subprocess.Popen(args, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=stderr, text=True)
+    return proc, {"name": name, "run_dir": run_dir, "started": time.perf_counter(), "load_avg_1min": os.getloadavg()[0],
+                  "stderr": stderr}
 
 
 def _finish(proc: subprocess.Popen, job: dict, status: int, usage) -> dict:
     wall = time.perf_counter() - job["started"]
-    stderr = proc.stderr.read()
-    proc.stderr.close()
+    job["stderr"].close()
     proc.returncode = os.waitstatus_to_exitcode(status)  # reaped by os.wait4: tell Popen, so it does not wait again
     metrics_path = job["run_dir"] / "metrics.json"
     metrics = json.loads(metrics_path.read_text()) if metrics_path.is_file() else {"status": "failed"}
-    if status != 0 or metrics.get("status") != "ok":
-        print(f"[bench] {job['name']} failed: {stderr.strip().splitlines()[-1:] }", flush=True)
+    if proc.returncode != 0 or metrics.get("status") != "ok":
+        metrics = {**metrics, "status": "failed"}
+        last = (job["run_dir"] / "bench_stderr.log").read_text().strip().splitlines()[-1:]
+        print(f"[bench] {job['name']} failed (exit {proc.returncode}): {' '.join(last)}", flush=True)
     history_path = job["run_dir"] / "validation_history.csv"
     history = pd.read_csv(history_path) if history_path.is_file() else pd.DataFrame()
     return {"name": job["name"], "run_dir": job["run_dir"], "metrics": metrics, "history": history, "wall_s": wall,
@@ -77,17 +83,24 @@ def _finish(proc: subprocess.Popen, job: dict, status: int, usage) -> dict:
 def train_jobs(jobs: list[tuple[str, list[str]]], gpu: bool, parallel: int = 1, env: dict | None = None) -> list[dict]:
     """Run train.py once per (name, overrides), `parallel` subprocesses at a time (environment `env`, default this
     one's); returns per job, in the given order: metrics, validation history, wall time, peak RSS, user and kernel CPU
-    time and minor page faults (each job's own: os.wait4 reports the child's resource usage)."""
+    time and minor page faults (each job's own: os.wait4 reports the child's resource usage). On an error or Ctrl-C
+    the jobs still running are stopped."""
     pending, running, done = list(jobs), {}, {}
-    while pending or running:
-        while pending and len(running) < max(1, parallel):
-            name, overrides = pending.pop(0)
-            proc, job = _launch(name, overrides, gpu, env)
-            running[proc.pid] = (proc, job)
-        pid, status, usage = os.wait4(-1, 0)
-        if pid in running:
-            proc, job = running.pop(pid)
-            done[job["name"]] = _finish(proc, job, status, usage)
+    try:
+        while pending or running:
+            while pending and len(running) < max(1, parallel):
+                name, overrides = pending.pop(0)
+                proc, job = _launch(name, overrides, gpu, env)
+                running[proc.pid] = (proc, job)
+            pid, status, usage = os.wait4(-1, 0)
+            if pid in running:
+                proc, job = running.pop(pid)
+                done[job["name"]] = _finish(proc, job, status, usage)
+    finally:
+        for proc, job in running.values():
+            proc.kill()
+            proc.wait()
+            job["stderr"].close()
     return [done[name] for name, _ in jobs]
 
 

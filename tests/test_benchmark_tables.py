@@ -105,3 +105,34 @@ def test_ensemble_table_margin_over_spread_and_interval():
     assert table.loc[3, "margin_over_spread"] == pytest.approx((0.735 - 0.69) / np.std(iou, ddof=1))
     assert table.loc[3, "n_at_or_above_paper_iou"] == 4 and table.loc[3, "iou_majority_mean"] == pytest.approx(0.745)
     assert (table.loc[3, "area_excess_pct_min"], table.loc[3, "area_excess_pct_max"]) == (-5, 10)
+
+
+def test_train_jobs_runs_in_parallel_keeps_order_and_trusts_no_stale_metrics(tmp_path, monkeypatch):
+    """benchmarks.run.train_jobs on a stub train.py: results in the given order, a job that exits non-zero is
+    failed even where an earlier benchmark left an ok metrics.json in its folder, and its stderr tail is kept."""
+    import json
+    import textwrap
+
+    from benchmarks import run
+
+    (tmp_path / "train.py").write_text(textwrap.dedent("""
+        import json, pathlib, sys, time
+        args = dict(a.split("=", 1) for a in sys.argv[1:])
+        run_dir = pathlib.Path(args["hydra.run.dir"])
+        time.sleep(float(args.get("sleep", 0)))
+        if args.get("fail"):
+            print("error: stub failure", file=sys.stderr)
+            sys.exit(3)
+        (run_dir / "metrics.json").write_text(json.dumps({"status": "ok", "train_time_s": 1.0, "seed": args["seed"]}))
+    """))
+    monkeypatch.setattr(run, "ROOT", tmp_path)
+    monkeypatch.setattr(run, "RUNS", tmp_path / "runs")
+    stale = tmp_path / "runs" / "b"
+    stale.mkdir(parents=True)
+    (stale / "metrics.json").write_text(json.dumps({"status": "ok"}))
+    jobs = [("a", ["seed=0", "sleep=0.5"]), ("b", ["seed=1", "fail=1"]), ("c", ["seed=2"])]
+    results = run.train_jobs(jobs, gpu=False, parallel=2)
+    assert [r["name"] for r in results] == ["a", "b", "c"]
+    assert [r["metrics"]["status"] for r in results] == ["ok", "failed", "ok"]
+    assert results[2]["metrics"]["seed"] == "2" and all(r["peak_rss_mb"] > 0 for r in results)
+    assert "stub failure" in (tmp_path / "runs" / "b" / "bench_stderr.log").read_text()

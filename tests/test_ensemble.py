@@ -1,4 +1,5 @@
 """The ensemble of finished 2D runs: its fields (mass and momentum kept), its scoring, and its input checks."""
+import copy
 import json
 
 import numpy as np
@@ -59,21 +60,29 @@ def _reference_fields(ref, factor):
     return {"x": ref.x, "y": ref.y, "t": ref.t, "h": factor * ref.h, "u": ref.u, "v": ref.v}
 
 
-def test_ensemble_of_two_runs_scores_against_the_reference(tmp_path, tiny_c4):
+def test_ensemble_of_three_runs_scores_against_the_reference(tmp_path, tiny_c4):
     cfg, ref = tiny_c4
-    # two members 30 % too deep and 30 % too shallow: their mean is the reference itself
-    runs = [_fake_run(tmp_path / f"run{k}", cfg, _reference_fields(ref, f), iou=0.6 + 0.1 * k)
-            for k, f in enumerate((1.3, 0.7))]
+    # members 30 % too deep, 30 % too shallow and exact: their mean depth is the reference itself (their median too,
+    # but not their momentum-weighted velocity: the deep one's u is 0.3 m/s fast, the shallow one's 0.3 slow)
+    factors, offsets = (1.3, 0.7, 1.0), (0.3, -0.3, 0.0)
+    runs = []
+    for k, (factor, offset) in enumerate(zip(factors, offsets)):
+        fields = _reference_fields(ref, factor)
+        fields["u"] = ref.u + offset
+        runs.append(_fake_run(tmp_path / f"run{k}", cfg, fields, iou=0.6 + 0.1 * k))
     out = tmp_path / "ens"
     assert ensemble.main([str(r) for r in runs] + ["--out", str(out)]) == 0
     scalars = json.loads((out / "metrics.json").read_text())
-    assert scalars["kind"] == "ensemble" and scalars["n_members"] == 2
+    assert scalars["kind"] == "ensemble" and scalars["n_members"] == 3
     assert scalars["rmse_h_global_m"] == pytest.approx(0.0, abs=1e-12)
-    assert scalars["iou_mean"] == pytest.approx(1.0) and scalars["iou_mean_majority"] < 1.0  # 0.7 h dries some cells
-    assert scalars["member_iou_mean_mean"] == pytest.approx(0.65) and scalars["train_time_s_total"] == 20.0
+    assert scalars["iou_mean"] == pytest.approx(1.0)
+    assert scalars["member_iou_mean_mean"] == pytest.approx(0.7) and scalars["train_time_s_total"] == 30.0
     fields = np.load(out / "fields.npz")
     np.testing.assert_allclose(fields["h"], ref.h)
-    np.testing.assert_allclose(fields["u"], ref.u, atol=1e-12)
+    wet = ref.h > 0
+    # sum f_k (u + d_k) / sum f_k = u + (1.3 * 0.3 - 0.7 * 0.3) / 3 = u + 0.06 (a plain mean: u + 0)
+    np.testing.assert_allclose(fields["u"][wet], ref.u[wet] + 0.06, atol=1e-12)
+    assert (fields["u"][~wet] == 0).all()
     assert {"h_std", "wet_fraction", "x", "y", "t", "v"} <= set(fields.files)
     for name in ("footprint", "wet_fraction", "error_vs_time"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
@@ -94,6 +103,8 @@ def test_a_multirun_folder_expands_to_its_jobs(tmp_path, tiny_c4):
     ("twice", "listed twice"),
     ("one", "at least 2 runs"),
     ("missing", "no such folder"),
+    ("settings", "its case settings differ from"),
+    ("corrupt", "cannot be read"),
 ])
 def test_bad_members_fail_before_any_output(tmp_path, tiny_c4, capsys, spoil, message):
     cfg, ref = tiny_c4
@@ -101,10 +112,16 @@ def test_bad_members_fail_before_any_output(tmp_path, tiny_c4, capsys, spoil, me
     fields = _reference_fields(ref, 1.0)
     if spoil == "grid":
         fields["x"] = fields["x"] + 0.01
-    other = _fake_run(tmp_path / "other", cfg, fields, status="failed" if spoil == "failed" else "ok",
+    other_cfg = cfg
+    if spoil == "settings":  # same case name and grid, another friction angle: the first run's reference won't do
+        other_cfg = copy.deepcopy(cfg)
+        other_cfg.case.delta_deg = 30.0
+    other = _fake_run(tmp_path / "other", other_cfg, fields, status="failed" if spoil == "failed" else "ok",
                       case="c1" if spoil == "case" else "c4")
     if spoil == "no_metrics":
         (other / "metrics.json").unlink()
+    if spoil == "corrupt":
+        (other / "fields.npz").write_bytes(b"PK\x03\x04 truncated")
     args = {"twice": [good, good], "one": [good], "missing": [good, tmp_path / "nowhere"]}.get(spoil, [good, other])
     out = tmp_path / "ens"
     assert ensemble.main([str(a) for a in args] + ["--out", str(out)]) == 2
@@ -125,3 +142,23 @@ def test_a_seed_sweep_gets_its_ensemble_and_other_sweeps_do_not(tmp_path, tiny_c
     scalars = json.loads((tmp_path / "seeds" / report.ENSEMBLE / "metrics.json").read_text())
     assert scalars["n_members"] == 2 and scalars["rmse_h_global_m"] == pytest.approx(0.0, abs=1e-12)
     assert not (tmp_path / "widths" / report.ENSEMBLE).exists()
+    # aggregating again (python -m avalanche_pinn.report SWEEP): the ensemble folder is neither a job nor a member
+    frame = report.aggregate(tmp_path / "seeds", figures=False)
+    assert list(frame["job"].astype(str)) == ["0", "1"]
+    assert json.loads((tmp_path / "seeds" / report.ENSEMBLE / "metrics.json").read_text())["n_members"] == 2
+
+
+def test_a_failed_rerun_leaves_no_metrics_beside_new_files(tmp_path, tiny_c4, monkeypatch):
+    cfg, ref = tiny_c4
+    runs = [_fake_run(tmp_path / f"run{k}", cfg, _reference_fields(ref, f)) for k, f in enumerate((1.2, 0.8))]
+    out = tmp_path / "ens"
+    ensemble.evaluate(runs, out, draw_figures=False)
+    assert (out / "metrics.json").is_file()
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("figure failed")
+
+    monkeypatch.setattr(ensemble.figures2d, "all_figures", broken)
+    with pytest.raises(RuntimeError):
+        ensemble.evaluate(runs, out)
+    assert (out / "fields.npz").is_file() and not (out / "metrics.json").exists()

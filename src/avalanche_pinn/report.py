@@ -91,7 +91,8 @@ def _job_sort_key(path: Path):
 def job_dirs(sweep_dir: Path) -> list[Path]:
     """The sweep's job folders: children holding a Hydra job record or a metrics.json."""
     found = [p for p in Path(sweep_dir).iterdir()
-             if p.is_dir() and ((p / ".hydra" / "overrides.yaml").is_file() or (p / "metrics.json").is_file())]
+             if p.is_dir() and p.name != ENSEMBLE  # the sweep's own ensemble of its jobs is not a job
+             and ((p / ".hydra" / "overrides.yaml").is_file() or (p / "metrics.json").is_file())]
     return sorted(found, key=_job_sort_key)
 
 
@@ -634,7 +635,10 @@ def ensemble_of_seeds(frame, sweep_dir: Path, figures: bool = True) -> dict | No
     from .evaluation import ensemble
 
     jobs = frame[frame["status"] == "ok"] if len(frame) else frame
-    if swept_keys(frame) != [SEED_KEY] or len(jobs) < 2 or len(jobs) < len(frame):
+    if swept_keys(frame) != [SEED_KEY] or len(jobs) < 2:
+        return None
+    if len(jobs) < len(frame):
+        log.warning("no ensemble of %s: %d of its %d jobs did not finish", sweep_dir, len(frame) - len(jobs), len(frame))
         return None
     run_dirs = [sweep_dir / str(d) for d in jobs["job_dir"]]
     if not all((d / "fields.npz").is_file() for d in run_dirs):

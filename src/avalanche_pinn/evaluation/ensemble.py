@@ -6,7 +6,7 @@
 Why: seed-to-seed spread of one PINN run (C4: sigma ~ 3.5 IoU points) is as large as the margins we care about. The
 ensemble's depth is the members' mean depth, so its volume is the members' mean volume (mass is conserved exactly
 when each member conserves it); its velocities are momentum-weighted (sum h u / sum h). `wet_fraction` is the share
-of members wetted in each cell (a hazard map's "how many of the runs reach here"), and `h_std` their spread.
+of members wetted in each cell (a hazard map's "how many of the runs reach here"), and `h_std` their spread (population standard deviation).
 
 Outputs in DIR (README "Output contract"): fields.npz (x, y, t, h, u, v, h_std, wet_fraction), time_series.csv,
 summary.csv, figures/*.png (a single run's, and wet_fraction.png), and metrics.json last (its presence means the rest is complete). metrics.json holds the
@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -76,15 +77,24 @@ def _check_member(run_dir: Path) -> tuple[dict, dict]:
     except json.JSONDecodeError as err:
         raise EnsembleError(f"{metrics_path}: not JSON ({err})") from None
     if run_metrics.get("status") != "ok":
-        raise EnsembleError(f"{run_dir}: run status {run_metrics.get('status')!r} ({run_metrics.get('reason')})")
+        reason = " ".join(str(run_metrics.get("reason", "no reason given")).split())  # one line
+        raise EnsembleError(f"{run_dir}: run status {run_metrics.get('status')!r} ({reason})")
     if not fields_path.is_file() or not (run_dir / ".hydra" / "config.yaml").is_file():
         raise EnsembleError(f"{run_dir}: no fields.npz or .hydra/config.yaml")
-    with np.load(fields_path) as data:
-        missing = [k for k in FIELD_KEYS if k not in data]
-        if missing:
-            raise EnsembleError(f"{run_dir}/fields.npz: not a 2D run (missing {', '.join(missing)})")
-        fields = {k: data[k] for k in FIELD_KEYS}
-    return run_metrics, fields
+    try:
+        with np.load(fields_path) as data:
+            missing = [k for k in FIELD_KEYS if k not in data]
+            if missing:
+                raise EnsembleError(f"{fields_path}: not a 2D run (missing {', '.join(missing)})")
+            fields = {k: data[k] for k in FIELD_KEYS}
+        config = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+        settings = OmegaConf.to_container(config.case), OmegaConf.to_container(config.reference)
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:  # a truncated npz, an unreadable config
+        raise EnsembleError(f"{run_dir}: cannot be read ({type(err).__name__}: {' '.join(str(err).split())})") from None
+    for key in ("iou_mean", "rmse_h_global_m"):
+        if key not in run_metrics:
+            raise EnsembleError(f"{metrics_path}: no {key}")
+    return run_metrics, {**fields, "settings": settings}
 
 
 def load_members(run_dirs: list[Path]) -> tuple[list[dict], list[dict]]:
@@ -104,6 +114,12 @@ def load_members(run_dirs: list[Path]) -> tuple[list[dict], list[dict]]:
             for k in ("x", "y", "t"):
                 if fields[k].shape != first[k].shape or not np.allclose(fields[k], first[k]):
                     raise EnsembleError(f"{run_dir}: its {k} grid differs from {run_dirs[0]}'s")
+            # one reference scores them all: the scene and the solver settings must be the first run's
+            for part, mine, theirs in zip(("case", "reference"), fields["settings"], first["settings"]):
+                if mine != theirs:
+                    changed = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
+                    raise EnsembleError(f"{run_dir}: its {part} settings differ from {run_dirs[0]}'s "
+                                        f"({', '.join(f'{part}.{k}' for k in changed)})")
         all_metrics.append(run_metrics)
         all_fields.append(fields)
     return all_metrics, all_fields
@@ -115,6 +131,8 @@ def evaluate(run_dirs: list[Path], out_dir: Path, draw_figures: bool = True) -> 
     from ..scenes import build_scene
 
     member_metrics, member_fields = load_members(run_dirs)  # every check before any work or output
+    # an earlier ensemble's metrics.json must not vouch for the files this one is about to overwrite
+    (out_dir / "metrics.json").unlink(missing_ok=True)
     cfg = OmegaConf.load(run_dirs[0] / ".hydra" / "config.yaml")
     scene = build_scene(cfg.case)
     reference = load_or_compute(scene, cfg.reference)
