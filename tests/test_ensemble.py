@@ -103,7 +103,7 @@ def test_a_multirun_folder_expands_to_its_jobs(tmp_path, tiny_c4):
     ("twice", "listed twice"),
     ("one", "at least 2 runs"),
     ("missing", "no such folder"),
-    ("settings", "its case settings differ from"),
+    ("settings", "its reference (scene and solver settings"),
     ("corrupt", "cannot be read"),
 ])
 def test_bad_members_fail_before_any_output(tmp_path, tiny_c4, capsys, spoil, message):

@@ -88,13 +88,23 @@ def _check_member(run_dir: Path) -> tuple[dict, dict]:
                 raise EnsembleError(f"{fields_path}: not a 2D run (missing {', '.join(missing)})")
             fields = {k: data[k] for k in FIELD_KEYS}
         config = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
-        settings = OmegaConf.to_container(config.case), OmegaConf.to_container(config.reference)
+        reference_key = _reference_key(config)
     except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:  # a truncated npz, an unreadable config
         raise EnsembleError(f"{run_dir}: cannot be read ({type(err).__name__}: {' '.join(str(err).split())})") from None
     for key in ("iou_mean", "rmse_h_global_m"):
         if key not in run_metrics:
             raise EnsembleError(f"{metrics_path}: no {key}")
-    return run_metrics, {**fields, "settings": settings}
+    return run_metrics, {**fields, "reference_key": reference_key}
+
+
+def _reference_key(config) -> str:
+    """The content hash of the reference a run was scored against (its scene's physics and the solver settings that
+    change the solution; not e.g. the progress bar)."""
+    from ..reference.api import reference_hash
+    from ..reference.settings import ReferenceSettings
+    from ..scenes import build_scene
+
+    return reference_hash(build_scene(config.case), ReferenceSettings.from_config(config.reference))
 
 
 def load_members(run_dirs: list[Path]) -> tuple[list[dict], list[dict]]:
@@ -114,12 +124,10 @@ def load_members(run_dirs: list[Path]) -> tuple[list[dict], list[dict]]:
             for k in ("x", "y", "t"):
                 if fields[k].shape != first[k].shape or not np.allclose(fields[k], first[k]):
                     raise EnsembleError(f"{run_dir}: its {k} grid differs from {run_dirs[0]}'s")
-            # one reference scores them all: the scene and the solver settings must be the first run's
-            for part, mine, theirs in zip(("case", "reference"), fields["settings"], first["settings"]):
-                if mine != theirs:
-                    changed = sorted(k for k in set(mine) | set(theirs) if mine.get(k) != theirs.get(k))
-                    raise EnsembleError(f"{run_dir}: its {part} settings differ from {run_dirs[0]}'s "
-                                        f"({', '.join(f'{part}.{k}' for k in changed)})")
+            # one reference scores them all: the scene's physics and the solver settings must be the first run's
+            if fields["reference_key"] != first["reference_key"]:
+                raise EnsembleError(f"{run_dir}: its reference (scene and solver settings, hash "
+                                    f"{fields['reference_key']}) is not {run_dirs[0]}'s ({first['reference_key']})")
         all_metrics.append(run_metrics)
         all_fields.append(fields)
     return all_metrics, all_fields
