@@ -9,15 +9,15 @@ outputs/ is not in git: a group with a member gone (or unfinished) is skipped, a
 """
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
 from avalanche_pinn.evaluation import ensemble
 from benchmarks.run import PAPER_C4
-from benchmarks.seed_statistics import mean_interval, student_t_cdf
+from benchmarks.seed_statistics import iou_against_bar
 
 ROWS = Path("benchmarks/results/lagrangian_ensembles.csv")
 TARGET = Path("benchmarks/results/lagrangian_ensemble_statistics.csv")
@@ -40,34 +40,28 @@ def disjoint_groups(items: list, size: int) -> list[list]:
     return [items[i:i + size] for i in range(0, len(items) - size + 1, size)]
 
 
-def _finished(run_dir: Path) -> bool:
-    import json
-
+def _finished_metrics(run_dir: Path) -> dict | None:
+    """The run's metrics.json if it finished, else None."""
     path = run_dir / "metrics.json"
-    return path.is_file() and json.loads(path.read_text()).get("status") == "ok"
-
-
-def _single_row(run_dir: Path) -> dict:
-    import json
-
-    scalars = json.loads((run_dir / "metrics.json").read_text())
-    return {"iou_mean": scalars["iou_mean"], "iou_mean_majority": scalars["iou_mean"],
-            "rmse_h_global_m": scalars["rmse_h_global_m"], "area_excess_pct": scalars["area_excess_pct"],
-            "train_time_s_total": scalars["train_time_s"]}
+    scalars = json.loads(path.read_text()) if path.is_file() else {}
+    return scalars if scalars.get("status") == "ok" else None
 
 
 def ensemble_rows(settings: dict[str, list[str]], sizes=SIZES, out: Path = OUT) -> pd.DataFrame:
     rows = []
     for setting, dirs in settings.items():
+        runs = [Path(d) for d in dirs]
+        finished = {run: _finished_metrics(run) for run in runs}
         for size in sizes:
             # grouped by seed first, so that a missing run drops its own group and shifts no other
-            for group in disjoint_groups([Path(d) for d in dirs], size):
+            for group in disjoint_groups(runs, size):
                 label = f"{group[0].name}-{group[-1].name}" if size > 1 else group[0].name
-                if not all(_finished(run) for run in group):
+                if not all(finished[run] for run in group):
                     print(f"{setting} k={size} {label}: skipped (a member is missing or did not finish)")
                     continue
-                if size == 1:
-                    scalars = _single_row(group[0])
+                if size == 1:  # a single run: its own scores (its majority mask is its mask)
+                    scalars = {**finished[group[0]], "iou_mean_majority": finished[group[0]]["iou_mean"],
+                               "train_time_s_total": finished[group[0]]["train_time_s"]}
                 else:
                     scalars = ensemble.evaluate(group, out / f"{setting}_k{size}" / label, draw_figures=False)
                 rows.append({"setting": setting, "k": size, "members": label,
@@ -82,15 +76,12 @@ def ensemble_table(rows: pd.DataFrame, bar_iou: float = PAPER_C4["iou_mean"]) ->
     for (setting, size), group in rows.groupby(["setting", "k"], sort=False):
         if len(group) < 2:
             continue
-        iou = group.iou_mean.to_numpy()
-        mean, low, high = mean_interval(iou)
-        spread = float(iou.std(ddof=1))
-        t_statistic = (mean - bar_iou) / (spread / math.sqrt(len(iou))) if spread > 0 else math.nan
-        table.append({"setting": setting, "k": size, "n_groups": len(group), "iou_mean": mean,
-                      "iou_ci95_low": low, "iou_ci95_high": high, "iou_std": spread, "iou_min": float(iou.min()),
-                      "n_at_or_above_paper_iou": int((iou >= bar_iou).sum()),
-                      "p_one_sided_vs_paper_iou": 1.0 - student_t_cdf(t_statistic, len(iou) - 1) if spread > 0 else math.nan,
-                      "margin_over_spread": (mean - bar_iou) / spread if spread > 0 else math.nan,
+        iou = iou_against_bar(group.iou_mean.to_numpy(), bar_iou)
+        spread = iou["iou_std"]
+        table.append({"setting": setting, "k": size, "n_groups": len(group),
+                      **{k: iou[k] for k in ("iou_mean", "iou_ci95_low", "iou_ci95_high", "iou_std", "iou_min",
+                                             "n_at_or_above_paper_iou", "p_one_sided_vs_paper_iou")},
+                      "margin_over_spread": (iou["iou_mean"] - bar_iou) / spread if spread > 0 else math.nan,
                       "iou_majority_mean": float(group.iou_mean_majority.mean()),
                       "rmse_h_global_m": float(group.rmse_h_global_m.mean()),
                       "area_excess_pct_min": float(group.area_excess_pct.min()),

@@ -77,6 +77,19 @@ def mean_interval(values: np.ndarray, level: float = 0.95) -> tuple[float, float
     return mean, mean - half, mean + half
 
 
+def iou_against_bar(iou: np.ndarray, bar_iou: float) -> dict[str, float]:
+    """The IoU columns of a table row: mean with its 95 % interval, spread, range, how many reach bar_iou, and the
+    one-sided t and p of the mean against it (NaN when the values do not spread)."""
+    iou = np.asarray(iou, dtype=float)
+    mean, low, high = mean_interval(iou)
+    spread = float(iou.std(ddof=1))
+    t_statistic = (mean - bar_iou) / (spread / math.sqrt(len(iou))) if spread > 0 else math.nan
+    return {"iou_mean": mean, "iou_ci95_low": low, "iou_ci95_high": high, "iou_std": spread,
+            "iou_min": float(iou.min()), "iou_max": float(iou.max()),
+            "n_at_or_above_paper_iou": int((iou >= bar_iou).sum()), "t_vs_paper_iou": t_statistic,
+            "p_one_sided_vs_paper_iou": 1.0 - student_t_cdf(t_statistic, len(iou) - 1) if spread > 0 else math.nan}
+
+
 def seed_table(summary: pd.DataFrame, bar_iou: float = PAPER_C4["iou_mean"],
                bar_rmse: float = PAPER_C4["rmse_h_global_m"], min_seeds: int = MIN_SEEDS,
                pools: dict[str, list[str]] | None = None) -> pd.DataFrame:
@@ -91,20 +104,11 @@ def seed_table(summary: pd.DataFrame, bar_iou: float = PAPER_C4["iou_mean"],
         group = group.drop_duplicates("seed")
         if len(group) < min_seeds:
             continue
-        iou = group.iou_mean.to_numpy()
-        mean, low, high = mean_interval(iou)
+        iou = iou_against_bar(group.iou_mean.to_numpy(), bar_iou)
         rmse, rmse_low, rmse_high = mean_interval(group.rmse_h_global_m.to_numpy())
-        spread = float(iou.std(ddof=1))
-        t_statistic = (mean - bar_iou) / (spread / math.sqrt(len(iou))) if spread > 0 else math.nan
         rows.append({"case": case, "overrides": overrides, "epochs": epochs, "n_seeds": len(group),
-                     "seeds": " ".join(str(s) for s in sorted(group.seed)),
-                     "iou_mean": mean, "iou_ci95_low": low, "iou_ci95_high": high,
-                     "iou_std": spread, "iou_min": float(iou.min()), "iou_max": float(iou.max()),
-                     "n_at_or_above_paper_iou": int((iou >= bar_iou).sum()),
-                     "t_vs_paper_iou": t_statistic,
-                     "p_one_sided_vs_paper_iou": (1.0 - student_t_cdf(t_statistic, len(iou) - 1)
-                                                  if spread > 0 else math.nan),
-                     "clearly_above_paper_iou": bool(low > bar_iou),
+                     "seeds": " ".join(str(s) for s in sorted(group.seed)), **iou,
+                     "clearly_above_paper_iou": bool(iou["iou_ci95_low"] > bar_iou),
                      "rmse_h_global_m": rmse, "rmse_ci95_low": rmse_low, "rmse_ci95_high": rmse_high,
                      "clearly_below_paper_rmse": bool(rmse_high < bar_rmse),
                      "train_time_s_mean": float(group.train_time_s.mean())})

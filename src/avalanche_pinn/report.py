@@ -640,14 +640,9 @@ def ensemble_of_seeds(frame, sweep_dir: Path, figures: bool = True) -> dict | No
     if len(jobs) < len(frame):
         log.warning("no ensemble of %s: %d of its %d jobs did not finish", sweep_dir, len(frame) - len(jobs), len(frame))
         return None
-    run_dirs = [sweep_dir / str(d) for d in jobs["job_dir"]]
-    if not all((d / "fields.npz").is_file() for d in run_dirs):
+    if "iou_mean" not in jobs or jobs["iou_mean"].isna().any():  # not 2D runs: no reference to score an ensemble
         return None
-    import numpy as np
-
-    with np.load(run_dirs[0] / "fields.npz") as first:
-        if "y" not in first.files:  # ensembles are scored against a 2D reference; 1D sweeps have none
-            return None
+    run_dirs = [sweep_dir / str(d) for d in jobs["job_dir"]]
     try:
         scalars = ensemble.evaluate(run_dirs, sweep_dir / ENSEMBLE, draw_figures=figures)
     except ensemble.EnsembleError as err:
