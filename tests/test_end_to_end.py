@@ -165,22 +165,3 @@ def test_weight_average_is_adopted_at_the_end_of_adam(tmp_path, tiny_overrides):
         torch.testing.assert_close(value, averaged[name])
     plain = train(compose(base[:-1]), tmp_path / "plain")
     assert full["rmse_h_mean"] != plain["rmse_h_mean"]  # the average is what is scored
-
-
-def test_late_weight_scales_the_late_residuals_only(tiny_overrides):
-    """loss.late_weight multiplies the squared residual of the points at t >= loss.late_time; scoring
-    (plain_mean) sees the plain mean."""
-    from avalanche_pinn.models.pinn_module import PINNModule
-    from avalanche_pinn.scenes import build_scene
-
-    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "model.width=8", "model.depth=2",
-                   "loss.late_weight=30", "loss.late_time=2.0"])
-    scene = build_scene(cfg.case)
-    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 1)
-    coords = torch.rand(64, 2) * torch.tensor([18.0, 4.0]) + torch.tensor([-8.0, 0.0])
-    pointwise = module._pde_pointwise(coords).detach()
-    late = coords[:, 1] >= 2.0
-    assert 0 < int(late.sum()) < 64
-    expected = (pointwise * (1 + 29 * late.double())).mean()
-    torch.testing.assert_close(module._pde_loss(coords).detach().double(), expected, rtol=1e-5, atol=0)
-    torch.testing.assert_close(module._pde_loss(coords, plain_mean=True).detach(), pointwise.mean())

@@ -124,17 +124,14 @@ def test_hard_ic_run_has_no_ic_term_and_keeps_the_pile_at_t0(tmp_path):
     assert abs(fields["h"][0].max() - 0.215) < 1e-6
 
 
-@pytest.mark.parametrize("extra", [[], ["model.split_time=0.3"]], ids=["one_network", "time_split"])
-def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path, extra):
+def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path):
     """metrics.json carries the final network's training objective on the fixed held-out points; rebuilding the run
-    from its config and last.ckpt (pipeline.score_run) gives the same number, term by term (also with the late
-    network of model.split_time)."""
+    from its config and last.ckpt (pipeline.score_run) gives the same number, term by term."""
     from omegaconf import OmegaConf
 
     from avalanche_pinn.pipeline import score_run
 
-    overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))],
-                 *extra]
+    overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))]]
     cfg = compose(overrides)
     metrics = train(cfg, tmp_path)
     terms = {k: v for k, v in metrics.items() if k.startswith("holdout_loss_")}
@@ -146,13 +143,6 @@ def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path, e
     again = score_run(tmp_path)
     for key, value in again.items():
         assert value == pytest.approx(metrics[key], rel=1e-5), key
-    # scored with the plain mean whatever the module's causal weighting, which is restored afterwards
-    from avalanche_pinn.pipeline import holdout_loss, load_run
-
-    _, module, datamodule = load_run(tmp_path)
-    module.causal_eps = 0.1
-    assert holdout_loss(module, datamodule)["holdout_loss"] == pytest.approx(metrics["holdout_loss"], rel=1e-5)
-    assert module.causal_eps == 0.1
 
 
 def test_tiny_data_free_run_with_residual_resampling(tmp_path):

@@ -7,7 +7,8 @@ import pytest
 import torch
 
 from avalanche_pinn.config import ConfigError, validate
-from avalanche_pinn.models.flow_map import FlowMapNetwork, LabelRegion
+from avalanche_pinn.models.flow_map import FlowMapNetwork
+from avalanche_pinn.scenes.geometry import LabelRegion
 from avalanche_pinn.models.jet import PAIRS_3D
 from avalanche_pinn.physics import sh2d
 from avalanche_pinn.physics.lagrangian2d import flow_map_residuals
@@ -28,18 +29,15 @@ def _finite_differences(f, point, step=1e-4):
     return first, second
 
 
-@pytest.mark.parametrize("release_time, output_init, mirror_y, tail_feature, fan_feature", [
-    (0.0, "xavier", False, False, False), (0.004, "zero", False, False, False), (0.004, "xavier", True, False, False),
-    (0.0, "xavier", False, True, False), (0.0, "xavier", False, False, True)],
-    ids=["network", "release_term_alone", "mirrored", "tail_feature", "fan_feature"])
-def test_flow_map_jet_matches_finite_differences(release_time, output_init, mirror_y, tail_feature, fan_feature):
+@pytest.mark.parametrize("release_time, output_init", [(0.0, "xavier"), (0.004, "zero")],
+                         ids=["network", "release_term_alone"])
+def test_flow_map_jet_matches_finite_differences(release_time, output_init):
     """The jets' first and second derivatives of Phi against central differences of Phi itself (float64): the
-    network's part, the release term s(t) a0(X) alone (a zero last layer), whose X derivatives are h0's up to
-    third order, the mirrored map (model.mirror_y) and the extra label inputs (the fan feature depends on t too)."""
+    network's part and the release term s(t) a0(X) alone (a zero last layer), whose X derivatives are h0's up to
+    third order."""
     torch.manual_seed(0)
-    net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init=output_init, release_time=release_time,
-                         mirror_y=mirror_y, tail_feature=tail_feature, fan_feature=fan_feature).double()
-    assert net.layers[0].in_features == 4 + int(tail_feature) + int(fan_feature)
+    net = FlowMapNetwork(_c4(), 16, 3, 0.005, 0.01, 0.005, output_init=output_init, release_time=release_time).double()
+    assert net.layers[0].in_features == 4
     gen = torch.Generator().manual_seed(1)
     X, Y = net.labels.sample(6, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
     X[0], Y[0] = 0.052, 0.003  # in the rim, where h0's derivatives are largest
@@ -56,24 +54,6 @@ def test_flow_map_jet_matches_finite_differences(release_time, output_init, mirr
         assert torch.allclose(jet.d[:, n, :], first, atol=1e-5 * scale1 + 1e-9)
         for k, (i, j) in enumerate(PAIRS_3D):
             assert torch.allclose(jet.dd[k, n, :], second[i, j], atol=1e-4 * scale2 + 1e-7), (n, i, j)
-
-
-def test_mirrored_map_commutes_with_the_reflection_and_refuses_an_asymmetric_scene():
-    torch.manual_seed(0)
-    scene = _c4()
-    net = FlowMapNetwork(scene, 16, 3, 0.02, 0.01, 0.005, output_init="xavier", release_time=0.005,
-                         mirror_y=True).double()
-    gen = torch.Generator().manual_seed(2)
-    X, Y = net.labels.sample(50, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64))
-    t = 0.3 * torch.rand(50, generator=gen, dtype=torch.float64)
-    phi = net(torch.stack([X, Y, t], 1))
-    mirrored = net(torch.stack([X, 2 * scene.y_c - Y, t], 1))
-    assert float((phi[:, 1] - Y).abs().max()) > 1e-4  # a map that moves across the slope
-    assert torch.allclose(mirrored[:, 0], phi[:, 0], atol=1e-12)
-    assert torch.allclose(mirrored[:, 1], 2 * scene.y_c - phi[:, 1], atol=1e-12)
-    lopsided = build_scene(compose(["case=c4", "case.y_min=-0.3"]).case)
-    with pytest.raises(ValueError, match="mirror"):
-        FlowMapNetwork(lopsided, 8, 2, 0.02, 0.01, 0.005, mirror_y=True)
 
 
 def test_flow_map_jet_matches_autograd_first_and_second_derivatives():
@@ -271,26 +251,6 @@ def test_label_region_covers_the_pile_and_its_rim_and_samples_inside_it():
     assert 0.2 < float((r < region.radius / 2).float().mean()) < 0.3
 
 
-@pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
-def test_labels_drawn_by_mass_have_the_initial_depth_as_density(case):
-    """data.label_density=mass: the labels' histogram over h0 / H0 bins follows h0 (mass) rather than area."""
-    scene = build_scene(compose([f"case={case}"]).case)
-    edge = 0.005 if scene.kind == "pile2d" else 0.0
-    gen = torch.Generator().manual_seed(0)
-    uniform = lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen, dtype=torch.float64)
-    by_area = LabelRegion(scene, edge).sample(40000, uniform)
-    by_mass = LabelRegion(scene, edge, density="mass").sample(20000, uniform)
-    assert by_mass[0].shape == (20000,)
-    depth_area = scene.initial_depth(*by_area, edge_width=edge) / scene.H0
-    depth_mass = scene.initial_depth(*by_mass, edge_width=edge) / scene.H0
-    # mass density = area density x h0 / mean(h0): the expected mean of h0 under it is E_area[h0^2] / E_area[h0]
-    expected = float((depth_area**2).mean() / depth_area.mean())
-    assert float(depth_mass.mean()) == pytest.approx(expected, rel=0.02)
-    assert float(depth_mass.mean()) > float(depth_area.mean()) * 1.1  # and not the area density's
-    thin = 0.05  # the pile's rim tail: many labels by area, few by mass
-    assert float((depth_mass < thin).float().mean()) < 0.3 * float((depth_area < thin).float().mean()) + 1e-3
-
-
 @pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4", "pseudo2d_15", "pseudo2d_20", "pseudo2d_30"])
 def test_lagrangian_preset_composes_on_every_2d_scene(case):
     cfg = compose(["experiment=lagrangian", f"case={case}"])
@@ -329,28 +289,10 @@ def test_lagrangian_data_preset_is_the_lagrangian_preset_plus_the_deposit_points
     (["model.hard_ic_edge_width=0"], "hard_ic_edge_width"),
     (["model.jacobian_floor=0"], "jacobian_floor"),
     (["model.frame=lagrange"], "frame"),
-    (["data.label_density=volume"], "label_density"),
-    (["model.mirror_y=yes"], "mirror_y"),
-    (["model.mirror_y=true", "case.y_min=-0.3"], "not centred"),
-    (["loss.w_momentum=1"], "label_time_groups > 0"),
-    (["data.label_time_groups=3"], "even multiple"),
-    (["data.label_time_groups=50", "data.label_density=mass"], "label_density=area"),
-    (["data.label_time_groups=-1"], "label_time_groups"),
 ])
 def test_lagrangian_config_rejects_what_it_cannot_honour(overrides, message):
     with pytest.raises(ConfigError, match=message):
         validate(compose(["experiment=lagrangian", *overrides]))
-
-
-def test_mirror_y_needs_the_lagrangian_frame():
-    with pytest.raises(ConfigError, match="mirror_y"):
-        validate(compose(["experiment=data_free", "model.mirror_y=true"]))
-
-
-@pytest.mark.parametrize("overrides", [["data.label_time_groups=50"], ["loss.w_momentum=1"]])
-def test_moment_loss_and_label_groups_need_the_lagrangian_frame(overrides):
-    with pytest.raises(ConfigError, match="model.frame=lagrangian"):
-        validate(compose(["experiment=data_free", *overrides]))
 
 
 def test_label_collocation_needs_the_lagrangian_frame():
@@ -452,21 +394,9 @@ def test_mass_power_weights_each_label_by_its_initial_depth():
     assert float(plain._pde_loss(coords)) == pytest.approx(float(pointwise.mean()), rel=1e-6)
     assert float(weighted._pde_loss(coords)) == pytest.approx(float((pointwise * (h0 / scene.H0).sqrt()).mean()),
                                                               rel=1e-5)
-    # mass_power_until: the weight only before that time, every label in full after it
-    cfg.loss.mass_power, cfg.loss.mass_power_until = 0.5, 0.05
-    switched = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10)
-    switched.load_state_dict(weighted.state_dict())
-    early = coords[:, 2] < 0.05
-    assert 0 < int(early.sum()) < len(early)
-    expected = torch.where(early, pointwise * (h0 / scene.H0).sqrt(), pointwise).mean()
-    assert float(switched._pde_loss(coords)) == pytest.approx(float(expected), rel=1e-5)
     # residual-based resampling scores the same weighted integrand whose mean the loss is
-    assert torch.allclose(switched.squared_residual(coords),
-                          torch.where(early, pointwise * (h0 / scene.H0).sqrt(), pointwise), rtol=1e-5)
+    assert torch.allclose(weighted.squared_residual(coords), pointwise * (h0 / scene.H0).sqrt(), rtol=1e-5)
     assert torch.allclose(plain.squared_residual(coords), pointwise)
-    cfg.loss.mass_power_until = 0.0
-    with pytest.raises(ValueError, match="mass_power_until"):
-        PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10)
 
 
 def test_strip_release_term_has_the_parabola_derivatives():
@@ -482,92 +412,6 @@ def test_strip_release_term_has_the_parabola_derivatives():
     assert torch.allclose(r0["x_momentum"], torch.full_like(X, -consts.g_x / g), atol=1e-9)
     jet = net._jet(torch.stack([X, Y, torch.full_like(X, 0.003)], 1), (0, 1, 2), PAIRS_3D)
     assert torch.isfinite(jet.dd).all() and float(jet.dd[:, :, 1].abs().max()) == 0.0  # nothing moves across
-
-
-@pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
-def test_stratified_label_groups_are_mirror_pairs_one_per_cell(case):
-    """Each group's first half has one label in each equal-area cell of half the region (a pile: rings equal in r^2 by
-    sectors of the upper half disc; a strip: a grid over x <= x_c) and its second half is the first mirrored through
-    the centre (a strip: about x = x_c)."""
-    scene = build_scene(compose([f"case={case}"]).case)
-    region = LabelRegion(scene, 0.005 if scene.kind == "pile2d" else 0.0)
-    gen = torch.Generator().manual_seed(3)
-    groups, per_group = 4, 120
-    X, Y = region.sample_stratified(groups, per_group, lambda n, lo, hi: lo + (hi - lo) * torch.rand(n, generator=gen))
-    assert X.shape == (groups * per_group,)
-    dX, dY = (X - scene.x_c).reshape(groups, 2, -1), (Y - scene.y_c).reshape(groups, 2, -1)
-    assert torch.allclose(dX[:, 1], -dX[:, 0])
-    if scene.kind == "pile2d":
-        assert torch.allclose(dY[:, 1], -dY[:, 0])
-        assert float((dX**2 + dY**2).max()) <= region.radius**2 * (1 + 1e-6)
-        assert float(dY[:, 0].min()) >= 0  # the first half in the upper half disc
-        k_r = round(math.sqrt(60 / (2 * math.pi)))
-        k_a = 60 // k_r
-        ring = ((dX[:, 0]**2 + dY[:, 0]**2) / region.radius**2 * k_r).floor()
-        sector = (torch.atan2(dY[:, 0], dX[:, 0]) / math.pi * k_a).floor().clamp(max=k_a - 1)
-        for g in range(groups):
-            cells = {(int(a), int(b)) for a, b in zip(ring[g, :k_r * k_a], sector[g, :k_r * k_a])}
-            assert len(cells) == k_r * k_a
-    else:
-        assert torch.allclose(dY[:, 1], dY[:, 0])
-        assert float(dX[:, 0].max()) <= 0 and float(dX[:, 0].min()) >= -scene.R0
-        assert float(Y.min()) >= scene.y_min and float(Y.max()) <= scene.y_max
-
-
-def test_grouped_collocation_shares_one_time_per_group():
-    from avalanche_pinn.pipeline import build_datamodule
-
-    cfg = compose(["experiment=lagrangian", "data.label_time_groups=50"])
-    validate(cfg)
-    dm = build_datamodule(cfg, build_scene(cfg.case), None, None)
-    dm.generator = torch.Generator().manual_seed(0)
-    points = dm.sample_collocation()
-    assert points.shape == (cfg.data.n_collocation, 3)
-    times = points[:, 2].reshape(50, -1)
-    assert torch.equal(times, times[:, :1].expand_as(times)) and len(torch.unique(times[:, 0])) == 50
-    assert float(times.min()) >= 0 and float(times.max()) <= build_scene(cfg.case).t_max
-
-
-def test_moment_loss_at_rest_is_gravity_and_the_pressure_integral():
-    """A map at rest (Phi = X: no release term, a zero last layer) at t = 0: R = (g_z grad h0 - g_vec) / g. Over the
-    mass the pressure integrates to zero, so each group's zeroth moment is exactly -g_x / g (the mirror pairs
-    cancel it pair by pair), and the first moment is the pressure's virial, int h0 (X - X_bar)_a g_z d_b h0 =
-    -delta_ab g_z / 2 int h0^2 (by parts), over V l: both against a fine polar quadrature of h0."""
-    from avalanche_pinn.models.pinn_module import PINNModule
-
-    cfg = compose(["experiment=lagrangian", "model.width=8", "model.depth=2", "model.release_time=0",
-                   "loss.w_momentum=1", "data.label_time_groups=20"])
-    scene = build_scene(cfg.case)
-    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, 10).double()
-    module.label_time_groups = 20
-    gen = torch.Generator().manual_seed(4)
-    X, Y = module.net.labels.sample_stratified(20, 2000, lambda n, lo, hi: lo + (hi - lo) * torch.rand(
-        n, generator=gen, dtype=torch.float64))
-    coords = torch.stack([X, Y, torch.zeros_like(X)], 1)
-    residuals, positions = module.net.residuals(coords, module.constants, with_positions=True)
-    assert torch.equal(positions, coords[:, :2])
-    c = module.constants
-    g = math.sqrt(c.g_x**2 + c.g_y**2 + c.g_z**2)
-    h0 = scene.initial_depth(X, Y, edge_width=cfg.model.hard_ic_edge_width).reshape(20, -1)
-    mass = h0 / h0.sum(1, keepdim=True)
-    zeroth = (mass * residuals["x_momentum"].reshape(20, -1)).sum(1)
-    assert torch.allclose(zeroth, torch.full_like(zeroth, -c.g_x / g), atol=1e-9)
-    # the quadrature: h0 depends on r only
-    radius = module.net.labels.radius
-    r = (torch.arange(200000, dtype=torch.float64) + 0.5) * radius / 200000
-    depth = scene.initial_depth(scene.x_c + r, torch.full_like(r, scene.y_c), edge_width=cfg.model.hard_ic_edge_width)
-    dr = radius / 200000
-    volume = float((depth * 2 * math.pi * r).sum() * dr)
-    gyration = math.sqrt(float((depth * r**2 * 2 * math.pi * r).sum() * dr) / volume)
-    virial = -c.g_z / g / 2 * float((depth**2 * 2 * math.pi * r).sum() * dr) / (volume * gyration)
-    expected = (c.g_x / g) ** 2 + 2 * virial**2
-    assert float(module._moment_loss(residuals, positions, coords).detach()) == pytest.approx(expected, rel=0.02)
-    # the term is in the module's loss, beside the pointwise one, from one evaluation of the residuals
-    from types import SimpleNamespace
-
-    terms = module.loss_terms(SimpleNamespace(collocation=coords))
-    assert set(terms) == {"pde", "momentum"}
-    assert float(terms["momentum"]) == pytest.approx(float(module._moment_loss(residuals, positions, coords)), rel=1e-9)
 
 
 def test_a_label_at_the_piles_centre_has_finite_residuals_with_the_release_term():

@@ -197,39 +197,28 @@ def test_hard_initial_condition_is_exact_and_its_tangents_match_autograd(case):
 
 
 @pytest.mark.parametrize("case", ["c4", "sh1d_coupled"])
-def test_quadratic_depth_blend_starts_with_zero_depth_rate_and_its_tangents_match_autograd(case):
-    """tau_h = 1 - exp(-(t / t_s)^2): t = 0 still exact, h_t(0) = 0 wherever N_h(x, 0) differs from h0 (with
-    p = 1 it is (N_h - h0) / t_s), u keeps its linear blend, and the tangents match reverse mode."""
+def test_depth_blend_rate_at_release_is_the_networks_mismatch_over_the_time_scale(case):
+    """h = (1 - tau) h0 + tau N_h with tau = 1 - exp(-t / t_s): h(0) = h0 exactly and h_t(0) = (N_h(x, 0) - h0) / t_s
+    (the forward tangents)."""
     from avalanche_pinn.models.constraints import HardInitialCondition
     from avalanche_pinn.scenes import build_scene
     from conftest import compose
 
     scene = build_scene(compose([f"case={case}"]).case)
     outputs = getattr(scene, "outputs", ("h", "u", "v"))
-    k_h, k_u = outputs.index("h"), outputs.index("u")
+    k_h = outputs.index("h")
     lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
     torch.manual_seed(0)
     bare = MLP(scene.lower, scene.upper, outputs, 12, 2, "softplus").double()
     linear = HardInitialCondition(bare, scene, 0.05)
-    quadratic = HardInitialCondition(bare, scene, 0.05, depth_power=2.0)
-    coords = lo + (hi - lo) * torch.rand(64, len(lo), dtype=torch.float64)
-    at_zero = coords.clone()
+    at_zero = lo + (hi - lo) * torch.rand(64, len(lo), dtype=torch.float64)
     at_zero[:, -1] = 0
     h0 = scene.initial_depth(*[at_zero[:, i] for i in range(len(lo) - 1)]).to(torch.float64)
-    torch.testing.assert_close(quadratic(at_zero)[:, k_h], h0)
-    _, tangents_q = quadratic.forward_with_tangents(at_zero)
-    _, tangents_l = linear.forward_with_tangents(at_zero)
+    torch.testing.assert_close(linear(at_zero)[:, k_h], h0)
+    _, tangents = linear.forward_with_tangents(at_zero)
     mismatch = bare(at_zero)[:, k_h] - h0
     assert float(mismatch.abs().max()) > 1e-3  # so the check below can fail
-    torch.testing.assert_close(tangents_l[-1, :, k_h], mismatch / 0.05)
-    assert float(tangents_q[-1, :, k_h].abs().max()) == 0.0
-    torch.testing.assert_close(tangents_q[-1, :, k_u], tangents_l[-1, :, k_u])  # u's blend unchanged
-    # later: tau_h = 1 - exp(-(t / t_s)^2) exactly
-    t = torch.tensor([[0.0] * (len(lo) - 1) + [0.03]], dtype=torch.float64)
-    tau_h = 1 - math.exp(-((0.03 / 0.05) ** 2))
-    h0_t = scene.initial_depth(*[t[:, i] for i in range(len(lo) - 1)]).to(torch.float64)
-    torch.testing.assert_close(quadratic(t)[:, k_h], (1 - tau_h) * h0_t + tau_h * bare(t)[:, k_h])
-    assert_tangents_match_reverse_mode(quadratic, coords)
+    torch.testing.assert_close(tangents[-1, :, k_h], mismatch / 0.05)
 
 
 def test_smoothed_pile_rim_has_the_analytic_slope_volume_and_tangents():
@@ -290,61 +279,6 @@ def test_time_warp_keeps_the_window_and_its_tangents_match_autograd(hard_ic):
     assert_tangents_match_reverse_mode(net, lo + (hi - lo) * torch.rand(50, 3, dtype=torch.float64))
 
 
-@pytest.mark.parametrize("case", ["c4", "pseudo2d_15"])
-def test_kinematic_dry_mask_zeroes_h_beyond_the_front_bound_and_keeps_t0_exact(case):
-    """h = chi N_h: chi ~ 1 inside the footprint, ~ 0 beyond r(t) + margin, the bound grows as 2 c0 t + g_x t^2 / 2;
-    under the hard IC t = 0 is still exact, velocities are untouched, and the tangents match reverse mode."""
-    from avalanche_pinn.data.envelope import distance_beyond_footprint, kinematic_reach
-    from avalanche_pinn.models.constraints import HardInitialCondition, KinematicDryMask
-    from avalanche_pinn.scenes import build_scene
-    from conftest import compose
-
-    scene = build_scene(compose([f"case={case}"]).case)
-    margin, width = 0.02, 0.005
-    torch.manual_seed(0)
-    bare = MLP(scene.lower, scene.upper, ("h", "u", "v"), 12, 2, "softplus", time_warp=0.01).double()
-    masked = KinematicDryMask(bare, scene, margin, width)
-    t = 0.1
-    reach = kinematic_reach(scene, t)
-    assert reach == pytest.approx(2 * math.sqrt(scene.g_z * scene.H0) * t + 0.5 * scene.g_x * t * t)
-    # points along +x from the footprint's centre: inside, on the bound, 10 widths beyond it
-    d = torch.tensor([-0.5 * scene.R0, reach + margin, reach + margin + 10 * width], dtype=torch.float64)
-    coords = torch.stack([scene.x_c + scene.R0 + d, torch.full_like(d, scene.y_c), torch.full_like(d, t)], dim=1)
-    torch.testing.assert_close(distance_beyond_footprint(scene, coords[:, 0], coords[:, 1]), d, atol=1e-6, rtol=0)
-    chi = masked.mask(coords)
-    assert float(chi[0]) > 1 - 1e-12 and float(chi[1]) == pytest.approx(0.5, abs=1e-5) and float(chi[2]) < 5e-5
-    raw, out = bare(coords), masked(coords)
-    torch.testing.assert_close(out[:, 0], raw[:, 0] * chi)
-    torch.testing.assert_close(out[:, 1:], raw[:, 1:])
-    net = HardInitialCondition(masked, scene, 0.005, edge_width=0.005 if case == "c4" else 0.0)
-    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
-    pts = lo + (hi - lo) * torch.rand(64, 3, dtype=torch.float64)
-    pts[:, 2] *= 0.3  # mostly early times, where the mask cuts
-    at_zero = pts.clone()
-    at_zero[:, 2] = 0
-    h0 = scene.initial_depth(at_zero[:, 0], at_zero[:, 1], **({"edge_width": 0.005} if case == "c4" else {}))
-    torch.testing.assert_close(net(at_zero)[:, 0], h0)
-    assert_tangents_match_reverse_mode(net, pts)
-
-
-def test_kinematic_dry_mask_residuals_agree_across_derivative_strategies():
-    from avalanche_pinn.models.constraints import KinematicDryMask
-    from avalanche_pinn.scenes import build_scene
-    from conftest import compose
-
-    scene = build_scene(compose(["case=c4"]).case)
-    constants = sh2d.Constants2D.from_scene(scene, 1e-3, 1e-3)
-    torch.manual_seed(2)
-    net = KinematicDryMask(MLP(scene.lower, scene.upper, ("h", "u", "v"), 16, 2, "softplus"), scene, 0.02, 0.005).double()
-    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
-    coords = lo + (hi - lo) * torch.rand(200, 3, dtype=torch.float64)
-    coords[:, 2] *= 0.2
-    results = {s: derivatives.residuals_2d(net, constants, coords, s) for s in derivatives.STRATEGIES}
-    for strategy in ("jacobian", "per_flux"):
-        for name, value in results["forward"].items():
-            torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)
-
-
 def test_volume_within_reach_counts_only_the_depth_inside_the_front_bound():
     """loss.volume_within_reach: a uniform film of depth c contributes c * cell * (cells inside r(t) + 2 cm) only."""
     from types import SimpleNamespace
@@ -352,7 +286,7 @@ def test_volume_within_reach_counts_only_the_depth_inside_the_front_bound():
     from omegaconf import OmegaConf
     from torch import nn
 
-    from avalanche_pinn.data.envelope import distance_beyond_footprint, kinematic_reach
+    from avalanche_pinn.scenes.geometry import distance_beyond_footprint, kinematic_reach
     from avalanche_pinn.models.pinn_module import PINNModule
     from avalanche_pinn.scenes import build_scene
     from conftest import compose
@@ -395,69 +329,3 @@ def test_zero_output_init_starts_from_rest_with_a_uniform_depth():
     # the last layer still gets a gradient, so training moves off rest (the hidden layers follow once it has)
     out.sum().backward()
     assert net.layers[-1].weight.grad.abs().sum() > 0
-
-
-def _split_network(scene, split_time=0.3, width=0.05):
-    from avalanche_pinn.models.time_split import TimeSplitNetwork
-
-    torch.manual_seed(3)
-    early = MLP(scene.lower, scene.upper, ("h", "u", "v"), 12, 2, "softplus", time_warp=0.01).double()
-    net = TimeSplitNetwork(early, split_time, width)
-    with torch.no_grad():  # the late network starts as a copy: make it differ, as after training
-        for p in net.late.parameters():
-            p.add_(0.3 * torch.randn_like(p))
-    return net
-
-
-def test_time_split_network_joins_two_networks_smoothly_and_its_tangents_match_autograd():
-    """N = (1 - g) N_early + g N_late: the early network alone before t_c - w, the late one after t_c + w, C2 gate
-    in between; forward tangents (including dg/dt (N_late - N_early)) match reverse mode across the join, under
-    the hard IC too, and the residuals agree across derivative strategies."""
-    from avalanche_pinn.models.constraints import HardInitialCondition
-    from avalanche_pinn.models.time_split import TimeSplitNetwork
-    from avalanche_pinn.scenes import build_scene
-    from conftest import compose
-
-    scene = build_scene(compose(["case=c4"]).case)
-    net = _split_network(scene)
-    t = torch.tensor([0.0, 0.2, 0.25, 0.3, 0.35, 0.6], dtype=torch.float64)
-    g, dg = net.gate(t)
-    torch.testing.assert_close(g, torch.tensor([0, 0, 0, 0.5, 1, 1], dtype=torch.float64))
-    assert float(dg[3]) == pytest.approx(30 / 16 / 0.1)  # 30 s^2 (1 - s)^2 / (2 w) at s = 1/2
-    # the gate's derivative is its finite difference
-    s = torch.linspace(0.26, 0.34, 9, dtype=torch.float64)
-    fd = (net.gate(s + 1e-6)[0] - net.gate(s - 1e-6)[0]) / 2e-6
-    torch.testing.assert_close(net.gate(s)[1], fd, rtol=1e-6, atol=1e-6)
-    pts = torch.rand(80, 3, dtype=torch.float64)
-    lo, hi = torch.tensor(scene.lower, dtype=torch.float64), torch.tensor(scene.upper, dtype=torch.float64)
-    pts = lo + (hi - lo) * pts
-    pts[:, 2] = torch.linspace(0.0, 0.6, 80, dtype=torch.float64)  # before, across and after the join
-    out = net(pts)
-    early, late = pts[:, 2] <= 0.25, pts[:, 2] >= 0.35
-    torch.testing.assert_close(out[early], net.early(pts[early]))
-    torch.testing.assert_close(out[late], net.late(pts[late]))
-    assert_tangents_match_reverse_mode(net, pts)
-    assert_tangents_match_reverse_mode(HardInitialCondition(net, scene, 0.005, edge_width=0.005), pts)
-    constants = sh2d.Constants2D.from_scene(scene, 1e-3, 1e-3)
-    results = {k: derivatives.residuals_2d(net, constants, pts, k) for k in derivatives.STRATEGIES}
-    for strategy in ("jacobian", "per_flux"):
-        for name, value in results["forward"].items():
-            torch.testing.assert_close(results[strategy][name], value, rtol=1e-9, atol=1e-11)
-    # a fresh split starts as the single network, and each part's weights get gradients only where it counts
-    fresh = TimeSplitNetwork(net.early, 0.3, 0.05)
-    torch.testing.assert_close(fresh(pts), net.early(pts))
-    fresh(pts[early]).square().sum().backward()
-    assert all(p.grad is None or not p.grad.any() for p in fresh.late.parameters())
-    assert any(p.grad is not None and p.grad.any() for p in fresh.early.parameters())
-
-
-@pytest.mark.parametrize("law", ["regularized", "projection"])
-def test_residuals_per_unit_depth_are_the_conservative_ones_over_h_plus_the_floor(law):
-    x, y, t = (torch.linspace(-1, 1, 30, dtype=torch.float64) for _ in range(3))
-    h, u, v = fields(x, y, t, torch)
-    f = sh2d.Fields2D(h, u, v, *(0.1 * torch.cos(k * x + y) for k in range(1, 10)))
-    conservative = dataclasses.replace(C, friction_law=law)
-    per_depth = dataclasses.replace(conservative, depth_floor=2e-3)
-    a, b = sh2d.residuals(f, conservative), sh2d.residuals(f, per_depth)
-    for name in ("mass", "x_momentum", "y_momentum"):
-        torch.testing.assert_close(b[name], a[name] / (h + 2e-3))

@@ -17,12 +17,6 @@ obs_per_profile: null
 # | kinematic (the same share inside a front-speed bound from the scene's parameters: no solution needed, see
 # avalanche_pinn.data.envelope) | labels (model.frame=lagrangian: the initial mass's labels, models/flow_map.py)
 collocation_region: domain
-# labels: how they are drawn over the initial mass: area (uniform in label space) | mass (density h0 / V0, by rejection:
-# no points spent on the smoothed rim's thin tail, 40 % of a pile's area and 8 % of its mass)
-label_density: area
-# labels: > 0 draws them as this many groups, a group's points at one time and stratified over the mass (equal-area
-# cells), so integrals over the mass at that time are well estimated (loss.w_momentum needs it; 0: independent draws)
-label_time_groups: 0
 envelope_fraction: 0.9
 envelope_margin_m: 0.02
 # 2D: share of IC points drawn in a box of +-2 R0 around the initial mass (0: uniform, the paper)
@@ -32,7 +26,7 @@ volume_times: 4
 volume_grid: [48, 32]
 # residual-based adaptive resampling (RAD, Wu et al. 2023): at each resample draw residual_pool candidates per point and
 # keep n_collocation with probability r^residual_k / mean + residual_c (r: squared PDE residual, weighted as the loss
-# weights it: loss.mass_power, loss.late_weight); 0: off
+# weights it: loss.mass_power); 0: off
 residual_pool: 0
 residual_k: 1.0
 residual_c: 1.0

@@ -5,27 +5,13 @@ w_bc: 1.0
 w_data: 0.0
 # 2D global volume constraint: mean over a few times of ((V(t) - V0) / V0)^2 (0: off, the paper)
 w_volume: 0.0
-# causal time weighting of the PDE residual (Wang et al. 2022; models/causal.py): chunk i of causal_chunks equal
-# time chunks is weighted by exp(-causal_eps * sum of the earlier chunks' losses); 0: off (the paper)
-causal_eps: 0.0
-causal_chunks: 16
 # 2D: the volume term counts only the depth within the front-speed bound r(t) + 2 cm of the initial footprint
 # (data/envelope.py), so a film beyond it cannot stand in for mass the pile has lost
 volume_within_reach: false
-# the squared PDE residuals at t >= late_time (scene time units) weighted late_weight (1: off, the paper)
-late_weight: 1.0
-late_time: 0.3
 # model.frame=lagrangian: each label's squared residual weighted (h0(X) / H0)^p, so columns count by their mass
 # (p = 1) rather than by their area in label space (0: off); the smoothed rim's thin tail is 40 % of a pile's labels
 # and 8 % of its mass. experiment=lagrangian uses p = 0.5 (README)
 mass_power: 0.0
-# ... only for points at t < mass_power_until (s; null: at every time): the thin tail's columns, which become the
-# front, are discounted while the release's stiff residuals last and count in full afterwards
-mass_power_until: null
-# model.frame=lagrangian: weight of the residual's moments over the whole mass at each label group's time (needs
-# data.label_time_groups): the total momentum's balance and the spreading's, which a pointwise mean square lets drift
-# (0: off; models/pinn_module._moment_loss, README)
-w_momentum: 0.0
 # model.frame=lagrangian with w_data > 0: the depth at an observation point is the mapped labels' volume summed with a
 # tent kernel of this half-width (in units of the pile's radius R0, a strip's half-width; C4: 25 mm), and the data
 # term is measured relative to H0 (models/flow_map.depth_at). 0.5, not the reference's 5 mm cell (0.1): through a

@@ -11,7 +11,5 @@ lbfgs_history: 50
 # > 0: fresh collocation points every N L-BFGS steps (and its curvature history dropped), so a long L-BFGS stage does
 # not overfit one point set; 0: the points Adam ended with, fixed (the paper)
 lbfgs_resample_every: 0
-# gradient-norm clipping during Adam (0: off)
-grad_clip: 0.0
 # exponential moving average of the weights over the Adam stage, scored in validation and adopted at its end (0: off)
 ema_decay: 0.0

@@ -10,9 +10,6 @@ shear_smoothing: 1.0e-2
 # 2D basal friction: regularized (u/|U| as above; a deposit at rest feels none, so it must creep to be held) |
 # projection (Coulomb's law as the residual F - P_r(F + r U / w): exact rest allowed; physics/sh2d.py)
 friction_law: regularized
-# 2D: h_f > 0 (m) divides the residuals by (h + h_f), the balances per unit depth, which a thin deposit cannot
-# shrink by thinning out (physics/sh2d.py); 0: the conservative residuals (the paper)
-depth_floor: 0.0
 # torch.compile the PDE loss (forward only): faster steps after tens of seconds of compilation (measured per
 # device in benchmarks/results/derivatives.csv, row forward+compile), so worth it for long runs; off by default
 compile: false

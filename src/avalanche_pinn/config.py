@@ -6,10 +6,12 @@ ConfigError with one line naming the key; train.py prints it and exits non-zero.
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 from typing import Any
 
-from .models.derivatives import STRATEGIES
+# how the PDE residuals' derivatives are computed (models/derivatives.py); here so that validation needs no torch
+STRATEGIES = ("per_flux", "jacobian", "forward")
 
 
 class ConfigError(ValueError):
@@ -22,10 +24,11 @@ def _require(condition: bool, message: str) -> None:
 
 
 def _number(section: str, name: str, value: Any, kind=float) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
     if kind is int:
         ok = ok and float(value).is_integer()
-    _require(ok, f"{section}.{name}={value!r} must be {'an integer' if kind is int else 'a number'}")
+    key = f"{section}.{name}" if section else name
+    _require(ok, f"{key}={value!r} must be {'an integer' if kind is int else 'a finite number'}")
 
 
 @dataclass
@@ -39,47 +42,26 @@ class ModelConfig:
     h_bias_init: float = 0.0
     hard_ic_time: float = 0.05
     hard_ic_edge_width: float = 0.0
-    hard_ic_depth_power: float = 1.0
     time_warp: float = 0.0
-    dry_beyond_reach: bool = False
-    reach_margin: float = 0.02
-    reach_width: float = 0.005
     output_init: str = "xavier"
-    split_time: float = 0.0
-    split_width: float = 0.05
     frame: str = "eulerian"
     rim_feature: bool = True
-    tail_feature: bool = False
-    fan_feature: bool = False
     jacobian_floor: float = 0.05
     release_time: float = 0.0
-    mirror_y: bool = False
 
     def __post_init__(self):
         _number("model", "release_time", self.release_time)
         _require(self.release_time >= 0, f"model.release_time={self.release_time} must be >= 0 (0: off)")
         _require(self.frame in ("eulerian", "lagrangian"), f"model.frame={self.frame!r}: expected eulerian|lagrangian")
-        _require(isinstance(self.mirror_y, bool), f"model.mirror_y={self.mirror_y!r} must be true or false")
         _require(isinstance(self.rim_feature, bool), f"model.rim_feature={self.rim_feature!r} must be true or false")
-        _require(isinstance(self.tail_feature, bool), f"model.tail_feature={self.tail_feature!r} must be true or false")
-        _require(isinstance(self.fan_feature, bool), f"model.fan_feature={self.fan_feature!r} must be true or false")
         _number("model", "jacobian_floor", self.jacobian_floor)
         _require(0 < self.jacobian_floor < 1, f"model.jacobian_floor={self.jacobian_floor} must be in (0, 1)")
         _require(self.output_init in ("xavier", "zero"), f"model.output_init={self.output_init!r}: expected xavier|zero")
-        _require(isinstance(self.dry_beyond_reach, bool), f"model.dry_beyond_reach={self.dry_beyond_reach!r} must be true or false")
-        for k in ("reach_margin", "reach_width"):
-            _number("model", k, getattr(self, k))
-        _require(self.reach_margin >= 0, f"model.reach_margin={self.reach_margin} must be >= 0")
-        _require(self.reach_width > 0, f"model.reach_width={self.reach_width} must be > 0")
+        _number("model", "hard_ic_time", self.hard_ic_time)
+        _number("model", "h_bias_init", self.h_bias_init)
         _require(self.hard_ic_time > 0, f"model.hard_ic_time={self.hard_ic_time} must be > 0")
         _number("model", "hard_ic_edge_width", self.hard_ic_edge_width)
-        _number("model", "hard_ic_depth_power", self.hard_ic_depth_power)
-        _require(self.hard_ic_depth_power >= 1, f"model.hard_ic_depth_power={self.hard_ic_depth_power} must be >= 1")
         _number("model", "time_warp", self.time_warp)
-        for k in ("split_time", "split_width"):
-            _number("model", k, getattr(self, k))
-        _require(self.split_time >= 0, f"model.split_time={self.split_time} must be >= 0 (0: one network)")
-        _require(self.split_width > 0, f"model.split_width={self.split_width} must be > 0")
         _require(self.time_warp >= 0, f"model.time_warp={self.time_warp} must be >= 0 (0: off)")
         _require(self.hard_ic_edge_width >= 0, f"model.hard_ic_edge_width={self.hard_ic_edge_width} must be >= 0")
         _require(self.output_scaling in ("none", "scene"), f"model.output_scaling={self.output_scaling!r}: expected none|scene")
@@ -103,8 +85,6 @@ class DataConfig:
     observations: str | None = None
     obs_per_profile: int | None = None
     collocation_region: str = "domain"
-    label_density: str = "area"
-    label_time_groups: int = 0
     envelope_fraction: float = 0.9
     envelope_margin_m: float = 0.02
     ic_focus_fraction: float = 0.0
@@ -123,12 +103,6 @@ class DataConfig:
             _number("data", k, getattr(self, k))
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.residual_k > 0 or self.residual_c > 0, "data.residual_k and data.residual_c cannot both be 0")
-        _require(self.label_density in ("area", "mass"), f"data.label_density={self.label_density!r}: expected area|mass")
-        _number("data", "label_time_groups", self.label_time_groups, int)
-        _require(self.label_time_groups >= 0, f"data.label_time_groups={self.label_time_groups} must be >= 0 (0: off)")
-        _require(self.label_time_groups == 0 or self.n_collocation % (2 * self.label_time_groups) == 0,
-                 f"data.n_collocation={self.n_collocation} must be an even multiple of data.label_time_groups="
-                 f"{self.label_time_groups} (each group's labels come in mirror pairs)")
         _require(self.collocation_region in ("domain", "envelope", "kinematic", "labels"),
                  f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic|labels")
         for k in ("envelope_fraction", "ic_focus_fraction"):
@@ -159,27 +133,16 @@ class LossConfig:
     w_bc: float
     w_data: float
     w_volume: float = 0.0
-    causal_eps: float = 0.0
-    causal_chunks: int = 16
     volume_within_reach: bool = False
-    late_weight: float = 1.0
-    late_time: float = 0.3
     mass_power: float = 0.0
-    w_momentum: float = 0.0
     data_kernel_width: float = 0.5
-    mass_power_until: float | None = None
 
     def __post_init__(self):
         _require(isinstance(self.volume_within_reach, bool),
                  f"loss.volume_within_reach={self.volume_within_reach!r} must be true or false")
-        if self.mass_power_until is not None:
-            _number("loss", "mass_power_until", self.mass_power_until)
-            _require(self.mass_power_until > 0, f"loss.mass_power_until={self.mass_power_until} must be > 0 (s) or null")
-        for f in (f for f in dataclasses.fields(self) if f.type not in ("bool", "float | None")):  # the numeric keys
+        for f in (f for f in dataclasses.fields(self) if f.type != "bool"):  # the numeric keys
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
-        _number("loss", "causal_chunks", self.causal_chunks, int)
-        _require(self.causal_chunks >= 1, f"loss.causal_chunks={self.causal_chunks} must be an integer >= 1")
 
 
 @dataclass
@@ -192,7 +155,6 @@ class OptimConfig:
     lbfgs_lr: float = 1.0
     lbfgs_history: int = 50
     lbfgs_resample_every: int = 0
-    grad_clip: float = 0.0
     ema_decay: float = 0.0
 
     def __post_init__(self):
@@ -202,8 +164,10 @@ class OptimConfig:
                  f"optim.scheduler={self.scheduler!r}: expected none|plateau|exponential")
         _number("optim", "final_lr_factor", self.final_lr_factor)
         _require(0 < self.final_lr_factor <= 1, f"optim.final_lr_factor={self.final_lr_factor} must be in (0, 1]")
+        _number("optim", "plateau_factor", self.plateau_factor)
         _require(0 < self.plateau_factor < 1, f"optim.plateau_factor={self.plateau_factor} must be in (0, 1)")
         _number("optim", "plateau_patience", self.plateau_patience, int)
+        _number("optim", "lbfgs_lr", self.lbfgs_lr)
         _require(self.lbfgs_lr > 0, f"optim.lbfgs_lr={self.lbfgs_lr} must be > 0")
         _number("optim", "lbfgs_history", self.lbfgs_history, int)
         _require(self.lbfgs_history >= 1, f"optim.lbfgs_history={self.lbfgs_history} must be >= 1")
@@ -211,7 +175,6 @@ class OptimConfig:
         _require(0 <= self.ema_decay < 1, f"optim.ema_decay={self.ema_decay} must be in [0, 1)")
         _number("optim", "lbfgs_resample_every", self.lbfgs_resample_every, int)
         _require(self.lbfgs_resample_every >= 0, f"optim.lbfgs_resample_every={self.lbfgs_resample_every} must be >= 0")
-        _require(self.grad_clip >= 0, f"optim.grad_clip={self.grad_clip} must be >= 0")
 
 
 @dataclass
@@ -254,12 +217,8 @@ class PhysicsConfig:
     shear_smoothing: float = 1e-2
     compile: bool = False
     friction_law: str = "regularized"
-    depth_floor: float = 0.0
 
     def __post_init__(self):
-        _number("physics", "depth_floor", self.depth_floor)
-        _require(self.depth_floor >= 0,
-                 f"physics.depth_floor={self.depth_floor} must be >= 0 (0: the conservative form)")
         _require(self.friction_law in FRICTION_LAWS,
                  f"physics.friction_law={self.friction_law!r}: expected one of {', '.join(FRICTION_LAWS)}")
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")
@@ -324,31 +283,17 @@ def _build(schema, section: str, node: dict):
 
 def _lagrangian_consistent(c: dict) -> None:
     """model.frame=lagrangian (models/flow_map.py) and the keys it cannot honour."""
-    lagrangian = c["model"].get("frame", "eulerian") == "lagrangian"
-    labels = c["data"].get("collocation_region") == "labels"
-    _require(lagrangian or not c["model"].get("mirror_y", False),
-             "model.mirror_y is built into the Lagrangian flow map: it needs model.frame=lagrangian")
+    lagrangian = c["model"]["frame"] == "lagrangian"
+    labels = c["data"]["collocation_region"] == "labels"
     _require(lagrangian == labels, "data.collocation_region=labels goes with model.frame=lagrangian (and only with it)")
-    groups = int(c["data"].get("label_time_groups", 0))
-    _require(lagrangian or (groups == 0 and float(c["loss"].get("w_momentum", 0.0)) == 0),
-             "data.label_time_groups and loss.w_momentum are for model.frame=lagrangian")
     if not lagrangian:
         return
-    _require(float(c["loss"].get("w_momentum", 0.0)) == 0 or groups > 0,
-             "loss.w_momentum needs data.label_time_groups > 0 (the residual is integrated over each group's labels)")
-    _require(groups == 0 or (c["data"].get("label_density", "area") == "area" and int(c["data"].get("residual_pool", 0)) == 0),
-             "data.label_time_groups draws stratified labels uniform in area: it needs data.label_density=area and "
-             "data.residual_pool=0")
     kind = c["case"].get("kind")
     _require(kind in ("pile2d", "strip2d"), f"model.frame=lagrangian needs a 2D scene, got case.kind={kind!r}")
-    _require(float(c["loss"]["w_data"]) == 0 or float(c["loss"].get("data_kernel_width", 0.5)) > 0,
+    _require(float(c["loss"]["w_data"]) == 0 or float(c["loss"]["data_kernel_width"]) > 0,
              "loss.data_kernel_width must be > 0 for deposit data in the Lagrangian frame (the mapped mass is read "
              "through a kernel of that half-width)")
-    if c["model"].get("mirror_y", False):
-        middle = (float(c["case"]["y_min"]) + float(c["case"]["y_max"])) / 2
-        _require(abs(middle - float(c["case"].get("y_c_m", 0.0))) < 1e-12,
-                 "model.mirror_y needs a scene mirror-symmetric about y = y_c: the domain's y range is not centred on it")
-    _require(kind != "pile2d" or float(c["model"].get("hard_ic_edge_width", 0.0)) > 0,
+    _require(kind != "pile2d" or float(c["model"]["hard_ic_edge_width"]) > 0,
              "model.frame=lagrangian on a pile needs model.hard_ic_edge_width > 0 (the sharp wall has no pressure gradient)")
 
 

@@ -79,11 +79,9 @@ class PointsDataModule(L.LightningDataModule):
         self.residual_k = 1.0
         self.residual_c = 1.0
         self.residual_fn = None
-        # model.frame=lagrangian: collocation over the initial mass's labels (a flow_map.LabelRegion), not the domain;
-        # label_time_groups > 0: the labels come as that many groups, a group's points at one time and stratified over
-        # the mass (loss.w_momentum integrates the residual over the mass at each group's time)
+        # model.frame=lagrangian: collocation over the initial mass's labels (a scenes.geometry.LabelRegion), not the
+        # domain
         self.labels = None
-        self.label_time_groups = 0
 
     # -- sampling -------------------------------------------------------------------------------------------
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
@@ -142,12 +140,6 @@ class PointsDataModule(L.LightningDataModule):
     def sample_collocation(self, n: int | None = None) -> torch.Tensor:
         """n collocation points (default n_collocation): a share envelope_fraction inside the envelope."""
         n = self.n_collocation if n is None else n
-        if self.labels is not None and self.label_time_groups:
-            groups = self.label_time_groups
-            if n % groups:
-                raise ValueError(f"{n} collocation points do not split into {groups} label-time groups")
-            times = self._times(groups).repeat_interleave(n // groups)
-            return torch.stack([*self.labels.sample_stratified(groups, n // groups, self._uniform), times], dim=1)
         if self.labels is not None:
             return torch.stack([*self.labels.sample(n, self._uniform), self._times(n)], dim=1)
         n_inside = int(round(self.envelope_fraction * n))

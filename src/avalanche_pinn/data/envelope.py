@@ -10,30 +10,10 @@ Two sources:
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 
-
-def kinematic_reach(scene, t):
-    """How far beyond the initial footprint material can be at time t (numpy or torch): the frictionless dam-break
-    front 2 sqrt(g_z H0) t plus free downslope acceleration g_x t^2 / 2 (see the module docstring)."""
-    return 2.0 * math.sqrt(scene.g_z * scene.H0) * t + 0.5 * scene.g_x * t * t
-
-
-def distance_beyond_footprint(scene, x, y):
-    """Signed distance (m) to the initial footprint, negative inside (torch or numpy): the disc of radius R0 for a
-    pile, the ridge |x - x_c| <= R0 for a strip. Smooth everywhere (the centre's kink rounded off at 0.1 mm)."""
-    if scene.kind == "pile2d":
-        return ((x - scene.x_c) ** 2 + (y - scene.y_c) ** 2 + 1e-8) ** 0.5 - scene.R0
-    return ((x - scene.x_c) ** 2 + 1e-8) ** 0.5 - scene.R0 + 0.0 * y
-
-
-def room_to_reach(scene, x, y, t, margin: float = 0.0):
-    """kinematic_reach(t) + margin - distance_beyond_footprint(x, y) (numpy or torch): >= 0 where material can be
-    at time t, negative beyond the bound (the dry mask and the bounded volume term share it)."""
-    return kinematic_reach(scene, t) + margin - distance_beyond_footprint(scene, x, y)
+from ..scenes.geometry import distance_beyond_footprint, kinematic_reach
 
 
 class SpaceTimeEnvelope:

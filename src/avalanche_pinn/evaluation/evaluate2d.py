@@ -110,6 +110,6 @@ def residual_moments_on_reference(net, reference, constants) -> dict[str, np.nda
 
 
 def residual_moment_rms(moments: dict[str, np.ndarray]) -> float:
-    """The root mean square over the snapshots of |M0|^2 + |M1|^2 (what loss.w_momentum penalises), in g."""
+    """The root mean square over the snapshots of |M0|^2 + |M1|^2 (the residual's mass-weighted moments), in g."""
     squares = sum(np.asarray(moments[k]) ** 2 for k in moments if k.startswith(("mean_r", "first_")))
     return float(np.sqrt(np.mean(squares)))

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import torch
 
+from ..config import STRATEGIES
 from ..physics import sh1d, sh2d
-
-STRATEGIES = ("per_flux", "jacobian", "forward")
 
 
 def _grad(output: torch.Tensor, coords: torch.Tensor, create_graph: bool = True) -> torch.Tensor:

@@ -21,102 +21,16 @@ import torch
 from torch import nn
 
 from ..physics.lagrangian2d import flow_map_residuals, residual_moments
+from ..scenes.geometry import LabelRegion
 from .jet import PAIRS_3D, Jet, function_of, mlp_jet, variable
 
-LABEL_MARGIN = 3.0  # the label disc reaches R0 + 3 w: beyond it h0 < H0 e^-6 / 2
 CENTRE_NUDGE = 1e-5  # x R0: how far off the pile's centre h0's third derivatives are taken (_derivatives_of_h0)
-
-
-class LabelRegion:
-    """Where the initial mass is, in label space: a pile's disc r <= R0 + 3 w (w its rim's width), a strip's ridge
-    |x - x_c| <= R0 across the whole width."""
-
-    def __init__(self, scene, edge_width: float, density: str = "area") -> None:
-        self.scene = scene
-        self.edge_width = float(edge_width)
-        self.density = density  # how sample() draws labels: area | mass
-        if scene.kind == "pile2d":
-            self.radius = scene.R0 + LABEL_MARGIN * edge_width
-            self.lower = (scene.x_c - self.radius, scene.y_c - self.radius)
-            self.upper = (scene.x_c + self.radius, scene.y_c + self.radius)
-        else:
-            self.radius = scene.R0
-            self.lower = (scene.x_c - scene.R0, scene.y_min)
-            self.upper = (scene.x_c + scene.R0, scene.y_max)
-
-    def sample(self, n: int, uniform) -> list[torch.Tensor]:
-        """n labels over the region, uniform in area or (density="mass") with density h0 / V0 by rejection;
-        uniform(n, lo, hi) draws from the caller's generator."""
-        if self.density == "area":
-            return self._uniform_labels(n, uniform)
-        kept, count = [], 0
-        while count < n:  # acceptance V0 / (H0 * region area): ~0.6 on a pile, 2/3 on a strip
-            X, Y = self._uniform_labels(2 * n, uniform)
-            keep = uniform(2 * n, 0.0, 1.0) * self.scene.H0 < self.scene.initial_depth(X, Y, edge_width=self.edge_width)
-            kept.append(torch.stack([X[keep], Y[keep]], 1))
-            count += int(keep.sum())
-        labels = torch.cat(kept)[:n]
-        return [labels[:, 0], labels[:, 1]]
-
-    def sample_stratified(self, groups: int, per_group: int, uniform) -> list[torch.Tensor]:
-        """groups x per_group labels (group-major), each group stratified and antithetic over the region: one label
-        uniform in each of k_r x k_a equal-area cells of one half (a pile: rings equal in r^2 by sectors of a half
-        disc; a strip: a grid over x <= x_c; the few left over uniform over the half), each with its mirror image
-        through the centre (a strip: about x = x_c). A group's mass-weighted mean of a field then estimates the integral
-        over the whole mass far better than independent draws: the pressure's +-20 g at opposite sides of the rim
-        cancel pair by pair (exactly at t = 0, h0 being symmetric)."""
-        sc = self.scene
-        if per_group % 2:
-            raise ValueError(f"stratified label groups pair each label with its mirror: {per_group} per group is odd")
-        half = per_group // 2
-        if sc.kind == "pile2d":  # cells about square at the rim: radial width R / (2 k_r), arc pi R / k_a
-            k_r = max(1, round(math.sqrt(half / (2 * math.pi))))
-        else:
-            k_r = max(1, round(math.sqrt(half * sc.R0 / (self.upper[1] - self.lower[1]))))
-        k_a = max(1, half // k_r)
-        cells = k_r * k_a
-        a = uniform(groups * half, 0.0, 1.0).reshape(groups, half)
-        b = uniform(groups * half, 0.0, 1.0).reshape(groups, half)
-        i = torch.arange(k_r, device=a.device).repeat_interleave(k_a)  # each label's cell
-        j = torch.arange(k_a, device=a.device).repeat(k_r)
-        # in [0, 1): one label per cell, the few left over anywhere in the half
-        a = torch.cat([(i + a[:, :cells]) / k_r, a[:, cells:]], 1).reshape(-1)
-        b = torch.cat([(j + b[:, :cells]) / k_a, b[:, cells:]], 1).reshape(-1)
-        if sc.kind == "pile2d":
-            radius, angle = self.radius * a.sqrt(), math.pi * b
-            dX, dY = radius * torch.cos(angle), radius * torch.sin(angle)
-        else:
-            dX, dY = -sc.R0 * a, self.lower[1] + (self.upper[1] - self.lower[1]) * b - sc.y_c
-        mirror_dY = -dY if sc.kind == "pile2d" else dY
-        X = torch.cat([dX.reshape(groups, half), -dX.reshape(groups, half)], 1) + sc.x_c
-        Y = torch.cat([dY.reshape(groups, half), mirror_dY.reshape(groups, half)], 1) + sc.y_c
-        return [X.reshape(-1), Y.reshape(-1)]
-
-    def _uniform_labels(self, n: int, uniform) -> list[torch.Tensor]:
-        sc = self.scene
-        if sc.kind == "pile2d":
-            radius = self.radius * uniform(n, 0.0, 1.0).sqrt()
-            angle = uniform(n, 0.0, 2.0 * math.pi)
-            return [sc.x_c + radius * torch.cos(angle), sc.y_c + radius * torch.sin(angle)]
-        return [uniform(n, self.lower[0], self.upper[0]), uniform(n, self.lower[1], self.upper[1])]
-
-    def lattice(self, spacing: float) -> tuple[np.ndarray, np.ndarray]:
-        """Cell centres of a square lattice of the given spacing over the region."""
-        xs = np.arange(self.lower[0] + spacing / 2, self.upper[0], spacing)
-        ys = np.arange(self.lower[1] + spacing / 2, self.upper[1], spacing)
-        xx, yy = np.meshgrid(xs, ys, indexing="ij")
-        xx, yy = xx.ravel(), yy.ravel()
-        if self.scene.kind == "pile2d":
-            keep = (xx - self.scene.x_c) ** 2 + (yy - self.scene.y_c) ** 2 <= self.radius**2
-            xx, yy = xx[keep], yy[keep]
-        return xx, yy
 
 
 class FlowMapNetwork(nn.Module):
     def __init__(self, scene, width: int, depth: int, time_scale: float, time_warp: float, edge_width: float,
                  rim_feature: bool = True, output_init: str = "zero", jacobian_floor: float = 0.05,
-                 release_time: float = 0.0, mirror_y: bool = False, tail_feature: bool = False,
-                 fan_feature: bool = False) -> None:
+                 release_time: float = 0.0) -> None:
         super().__init__()
         if scene.dimension != 2:
             raise ValueError("model.frame=lagrangian is for 2D scenes")
@@ -126,25 +40,14 @@ class FlowMapNetwork(nn.Module):
         self.time_warp = float(time_warp)
         self.edge_width = float(edge_width) if scene.kind == "pile2d" else 0.0
         self.rim_feature = bool(rim_feature) and scene.kind == "pile2d" and self.edge_width > 0
-        # a second label input, (r^2 - R0^2) / (R_labels^2 - R0^2): unlike the rim feature's tanh it does not saturate
-        # over the smoothed rim's outer tail (r > R0 + 2 w), whose columns become the front and must stretch apart
-        self.tail_feature = bool(tail_feature) and scene.kind == "pile2d" and self.edge_width > 0
-        # an input that widens with the release's rarefaction fan, tanh((R0^2 - r^2) / (2 R0 (w + c t))), c = sqrt(g_z H0):
-        # a dam break's map is self-similar in (R0 - r) / (c t), a ridge along r = R0 - c t in (X, t) that the layers
-        # would otherwise have to build from r and the time; the rim feature at t = 0, smooth over the pile once c t > R0
-        self.fan_feature = bool(fan_feature) and scene.kind == "pile2d" and self.edge_width > 0
         self.jacobian_floor = float(jacobian_floor)
         # > 0: the initial pressure acceleration built into the map (see _release)
         self.release_time = float(release_time)
         self._h0_cache = None
         self._data_lattice = None  # (spacing, labels, volumes) of depth_at
-        # the scene's mirror symmetry about y = y_c built in (see _jet)
-        self.mirror_y = bool(mirror_y)
-        if self.mirror_y and not scene.symmetric_in_y:
-            raise ValueError("model.mirror_y needs a scene mirror-symmetric about y = y_c")
         self.length = max(scene.H0, scene.R0)
         self.labels = LabelRegion(scene, self.edge_width)
-        sizes = [3 + int(self.rim_feature) + int(self.tail_feature) + int(self.fan_feature)] + [int(width)] * int(depth) + [2]
+        sizes = [3 + int(self.rim_feature)] + [int(width)] * int(depth) + [2]
         self.layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes[:-1], sizes[1:]))
         for layer in self.layers:
             nn.init.xavier_uniform_(layer.weight)
@@ -167,10 +70,8 @@ class FlowMapNetwork(nn.Module):
         lo, hi = self.labels.lower, self.labels.upper
         half_y = (hi[1] - lo[1]) / 2
         across = variable(Y, where.get(1, -1), n_dir, pairs).shift(-(lo[1] + hi[1]) / 2).scale(1 / half_y)  # [-1, 1]
-        # mirror_y: the layers see (Y - y_c)^2, so N is even in it, and N_y is multiplied by (Y - y_c) (odd): the map
-        # commutes with the reflection y -> 2 y_c - y exactly
         inputs = [variable(X, where.get(0, -1), n_dir, pairs).shift(-(lo[0] + hi[0]) / 2).scale(2 / (hi[0] - lo[0])),
-                  (across * across).scale(2.0).shift(-1.0) if self.mirror_y else across]
+                  across]
         t_max = self.scene.t_max
         if self.time_warp > 0:  # T = t_max log(1 + t / t_c) / log(1 + t_max / t_c)
             norm = t_max / math.log1p(t_max / self.time_warp)
@@ -180,24 +81,14 @@ class FlowMapNetwork(nn.Module):
         else:
             warped = variable(t, where.get(2, -1), n_dir, pairs)
         inputs.append(warped.shift(-t_max / 2).scale(2 / t_max))
-        if self.rim_feature or self.tail_feature or self.fan_feature:
+        if self.rim_feature:  # tanh((R0^2 - r^2) / (2 R0 w)) ~ tanh((R0 - r) / w): resolves the rim, smooth at r = 0
             sc = self.scene
             dx = variable(X, where.get(0, -1), n_dir, pairs).shift(-sc.x_c)
             dy = variable(Y, where.get(1, -1), n_dir, pairs).shift(-sc.y_c)
             r2 = dx * dx + dy * dy
-        if self.rim_feature:  # tanh((R0^2 - r^2) / (2 R0 w)) ~ tanh((R0 - r) / w): resolves the rim, smooth at r = 0
             scale = 1.0 / (2.0 * sc.R0 * self.edge_width)
             inputs.append(r2.scale(-scale).shift(sc.R0**2 * scale).tanh())
-        if self.tail_feature:  # 0 at r = R0, 1 at the label disc's edge, -R0^2 / (R^2 - R0^2) at the centre
-            inputs.append(r2.shift(-sc.R0**2).scale(1.0 / (self.labels.radius**2 - sc.R0**2)))
-        if self.fan_feature:  # tanh((R0^2 - r^2) / (2 R0 (w + c t)))
-            speed = math.sqrt(sc.g_z * sc.H0)
-            width = self.edge_width + speed * t
-            inverse = function_of(1.0 / width, -speed / width**2, 2.0 * speed**2 / width**3, where.get(2, -1), n_dir, pairs)
-            inputs.append((r2.scale(-1.0).shift(sc.R0**2) * inverse).scale(1.0 / (2.0 * sc.R0)).tanh())
         out = mlp_jet(self.layers, Jet.cat(inputs))
-        if self.mirror_y:
-            out = Jet.cat([out.columns(0, 1), out.columns(1, 2) * across])
         # b(t) = 1 - exp(-q), q = (t / t_s)^2
         q = (t / self.time_scale) ** 2
         decay = torch.exp(-q)
@@ -267,7 +158,7 @@ class FlowMapNetwork(nn.Module):
         of labels of the given spacing, each weighted by its mass h0 dA: mean_rx_g, mean_ry_g (the total momentum's
         balance), first_xx_g ... first_yy_g (the spread's and the drift's), mean_square_g2 (the pointwise loss
         weighted by mass). A label whose residual is not finite is left out (a guard: the pile's exact centre, which
-        made it NaN until session 15, is differentiated off centre now; _derivatives_of_h0). The columns of
+        made it NaN, is differentiated off centre; _derivatives_of_h0). The columns of
         residual_moments.csv."""
         param = next(self.parameters())
         X, Y = self.labels.lattice(spacing)

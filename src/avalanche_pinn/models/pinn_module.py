@@ -13,14 +13,11 @@ import time
 import lightning as L
 import torch
 
-from ..data.envelope import room_to_reach
-from ..physics.lagrangian2d import residual_moments
+from ..scenes.geometry import room_to_reach
 from ..physics.sh2d import Constants2D
 from . import derivatives
-from .causal import causal_loss
-from .constraints import HardInitialCondition, KinematicDryMask
+from .constraints import HardInitialCondition
 from .flow_map import FlowMapNetwork
-from .time_split import TimeSplitNetwork
 from .mlp import MLP
 
 
@@ -47,12 +44,6 @@ class PINNModule(L.LightningModule):
                        h_bias_init=float(model_cfg.get("h_bias_init", 0.0)),
                        time_warp=float(model_cfg.get("time_warp", 0.0)),
                        output_init=str(model_cfg.get("output_init", "xavier")))
-        self._warped_time = self.net.warped_time  # the bare network's time warp (self.net may wrap it below)
-        if float(model_cfg.get("split_time", 0.0)) > 0:
-            self.net = TimeSplitNetwork(self.net, float(model_cfg["split_time"]), float(model_cfg.get("split_width", 0.05)))
-        if bool(model_cfg.get("dry_beyond_reach", False)) and scene.dimension == 2:
-            self.net = KinematicDryMask(self.net, scene, float(model_cfg.get("reach_margin", 0.02)),
-                                        float(model_cfg.get("reach_width", 0.005)))
         self.hard_ic = bool(model_cfg.get("hard_ic", False)) or self.lagrangian  # the flow map starts at rest exactly
         edge = float(model_cfg.get("hard_ic_edge_width", 0.0)) if (self.hard_ic and scene.dimension == 2) else 0.0
         if self.lagrangian:
@@ -60,13 +51,9 @@ class PINNModule(L.LightningModule):
                                       float(model_cfg["hard_ic_time"]), float(model_cfg.get("time_warp", 0.0)), edge,
                                       bool(model_cfg.get("rim_feature", True)), str(model_cfg.get("output_init", "zero")),
                                       float(model_cfg.get("jacobian_floor", 0.05)),
-                                      float(model_cfg.get("release_time", 0.0)), bool(model_cfg.get("mirror_y", False)),
-                                      bool(model_cfg.get("tail_feature", False)),
-                                      bool(model_cfg.get("fan_feature", False)))
-            self._warped_time = lambda t: t
+                                      float(model_cfg.get("release_time", 0.0)))
         elif self.hard_ic:
-            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge,
-                                            float(model_cfg.get("hard_ic_depth_power", 1.0)))
+            self.net = HardInitialCondition(self.net, scene, float(model_cfg["hard_ic_time"]), edge)
         # the volume the PDE conserves: that of the initial depth the network starts from
         self.initial_volume = scene.initial_volume(edge) if scene.dimension == 2 else None
         self.volume_cell_area: float | None = None  # the volume term's quadrature weight (datamodule, fit start)
@@ -79,35 +66,16 @@ class PINNModule(L.LightningModule):
         else:
             self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
                                                     float(physics_cfg["shear_smoothing"]),
-                                                    str(physics_cfg.get("friction_law", "regularized")),
-                                                    float(physics_cfg.get("depth_floor", 0.0)))
+                                                    str(physics_cfg.get("friction_law", "regularized")))
         self.weights = {k: float(loss_cfg.get(f"w_{k}", 0.0)) for k in ("pde", "ic", "bc", "data", "volume")}
-        # Lagrangian frame: the residual's moments over the mass at each label group's time (see _moment_loss); the
-        # datamodule's group count is copied at fit start (or by pipeline.load_run)
-        self.weights["momentum"] = float(loss_cfg.get("w_momentum", 0.0)) if self.lagrangian else 0.0
-        self.label_time_groups = 0
         # Lagrangian frame: the tent kernel's half-width with which the mapped mass is read at an observation point
         self.data_kernel_width = float(loss_cfg.get("data_kernel_width", 0.5)) * getattr(scene, "R0", 1.0)
         # 2D: the volume term counts only the depth inside the front-speed bound (data/envelope.py) plus a margin
         self.volume_within_reach = bool(loss_cfg.get("volume_within_reach", False)) and scene.dimension == 2
         self.volume_reach_margin = 0.02
         self._reach_mask: tuple[torch.Tensor, torch.Tensor] | None = None  # (volume points, their mask)
-        # causal time weighting of the PDE residual (models/causal.py); 0 = the plain mean
-        self.causal_eps = float(loss_cfg.get("causal_eps", 0.0))
-        self.causal_chunks = int(loss_cfg.get("causal_chunks", 16))
-        self._causal_weights: torch.Tensor | None = None  # the last step's chunk weights (logged)
-        # the squared residuals at t >= late_time weighted late_weight (1 = off): the late deposit's force balance is
-        # otherwise ~1e-3 of a loss the collapse's first 20 ms dominate (README)
-        self.late_weight = float(loss_cfg.get("late_weight", 1.0))
-        self.late_time = float(loss_cfg.get("late_time", 0.3))
         # Lagrangian frame: the squared residuals weighted (h0(X) / H0)^p (0 = off)
         self.mass_power = float(loss_cfg.get("mass_power", 0.0)) if self.lagrangian else 0.0
-        # ... only at t < mass_power_until (null: at every time): the rim's thin tail, whose columns become the front,
-        # is discounted while its release residuals are stiff and counts in full afterwards
-        until = loss_cfg.get("mass_power_until", None)
-        self.mass_power_until = None if until is None else float(until)
-        if self.mass_power_until is not None and not self.mass_power_until > 0:
-            raise ValueError(f"loss.mass_power_until must be > 0 (s) or null, got {until}")
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg.get("lbfgs_resample_every", 0))
         # An exponential moving average of the weights over the Adam stage (0: off). With resampled points the raw
@@ -130,9 +98,9 @@ class PINNModule(L.LightningModule):
     # -- loss -----------------------------------------------------------------------------------------------
     def active_terms(self, points) -> list[str]:
         if self.lagrangian:  # IC exact, no boundary, volume conserved; the data through the mapped mass (depth_at)
-            return [k for k in ("pde", "momentum", "data") if self.weights[k] > 0 and (k != "data" or points.data is not None)]
+            return [k for k in ("pde", "data") if self.weights[k] > 0 and (k != "data" or points.data is not None)]
         present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None, "data": points.data is not None,
-                   "volume": points.volume is not None, "momentum": False}
+                   "volume": points.volume is not None}
         return [k for k, w in self.weights.items() if w > 0 and present[k]]
 
     def residuals(self, coords: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -153,61 +121,35 @@ class PINNModule(L.LightningModule):
         return sum(r.square() for r in self.residuals(coords).values())
 
     def squared_residual(self, coords: torch.Tensor) -> torch.Tensor:
-        """The pointwise squared residual as the loss weights it (the mass weight, the late weight; not the causal
-        weights), without a graph to the weights: residual-based resampling (data.residual_pool) then draws points
+        """The pointwise squared residual as the loss weights it (the mass weight), without a graph to the weights: residual-based resampling (data.residual_pool) then draws points
         where the loss's own integrand is large, not where a label the loss discounts has a large residual."""
         # forward tangents need no autograd graph; the reverse strategies differentiate the network
         with torch.no_grad() if self.strategy == "forward" else torch.enable_grad():
             return self._weighted(self._pde_pointwise(coords).detach(), coords)
 
-    def _weighted(self, pointwise: torch.Tensor, coords: torch.Tensor, plain_mean: bool = False) -> torch.Tensor:
-        """The squared residuals times the configured pointwise weights: (h0 / H0)^p (before mass_power_until) and
-        late_weight at t >= late_time (not when plain_mean)."""
+    def _weighted(self, pointwise: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
+        """The squared residuals times the configured pointwise weight (h0 / H0)^p (the Lagrangian mass weight)."""
         if self.mass_power > 0:
             h0 = self.net._h0_derivatives(coords, order=1)[0]
-            weight = (h0 / self.scene.H0).clamp_min(0.0).pow(self.mass_power)
-            if self.mass_power_until is not None:
-                weight = torch.where(coords[:, -1] < self.mass_power_until, weight, torch.ones_like(weight))
-            pointwise = pointwise * weight
-        if self.late_weight != 1.0 and not plain_mean:
-            late = coords[:, -1] >= self.late_time
-            pointwise = pointwise * torch.where(late, self.late_weight, 1.0).to(pointwise.dtype)
+            pointwise = pointwise * (h0 / self.scene.H0).clamp_min(0.0).pow(self.mass_power)
         return pointwise
 
-    def _pde_loss(self, coords: torch.Tensor, plain_mean: bool = False,
-                  pointwise: torch.Tensor | None = None) -> torch.Tensor:
-        """The mean squared residual at coords (weighted as configured); `pointwise`: its squares, if computed."""
-        if pointwise is None:
-            pointwise_fn = self._pde_pointwise
-            if self.compile:
-                if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
-                    self._compiled_pde = torch.compile(self._pde_pointwise)
-                pointwise_fn = self._compiled_pde
-            pointwise = pointwise_fn(coords)
-        pointwise = self._weighted(pointwise, coords, plain_mean)
-        # Adam stage only: the weights move with every evaluation, and L-BFGS's line search needs one fixed objective
-        # (with them it stalls at its first step)
-        if plain_mean or self.causal_eps <= 0 or self.global_step >= self.adam_steps:
-            return pointwise.mean()
-        # chunks equal in the time the layers see (the warped time when model.time_warp > 0: short chunks over the
-        # fast early transient, where a wrong start must be caught)
-        t_min, t_max = float(self.scene.lower[-1]), float(self.scene.upper[-1])
-        loss, self._causal_weights = causal_loss(pointwise, self._warped_time(coords[:, -1]), t_min, t_max,
-                                                 self.causal_chunks, self.causal_eps)
-        return loss
+    def _pde_loss(self, coords: torch.Tensor) -> torch.Tensor:
+        """The mean squared residual at coords (weighted as configured)."""
+        pointwise_fn = self._pde_pointwise
+        if self.compile:
+            if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
+                self._compiled_pde = torch.compile(self._pde_pointwise)
+            pointwise_fn = self._compiled_pde
+        return self._weighted(pointwise_fn(coords), coords).mean()
 
-    def loss_terms(self, points, plain_mean: bool = False) -> dict[str, torch.Tensor]:
-        """Each active loss term at `points`; plain_mean: the PDE term without causal weights (scoring)."""
+    def loss_terms(self, points) -> dict[str, torch.Tensor]:
+        """Each active loss term at `points`."""
         terms: dict[str, torch.Tensor] = {}
         active = self.active_terms(points)
         outputs = self.net.outputs
-        pointwise = None
-        if "momentum" in active:  # one jet for both terms
-            residuals, positions = self.net.residuals(points.collocation, self.constants, with_positions=True)
-            terms["momentum"] = self._moment_loss(residuals, positions, points.collocation)
-            pointwise = sum(r.square() for r in residuals.values())
         if "pde" in active:
-            terms["pde"] = self._pde_loss(points.collocation, plain_mean, pointwise)
+            terms["pde"] = self._pde_loss(points.collocation)
         if "ic" in active:
             out = self.net(points.ic)
             # h = h0 and the material at rest; a velocity output's target is 0
@@ -239,26 +181,6 @@ class PINNModule(L.LightningModule):
             terms["volume"] = ((volume - self.initial_volume) / self.initial_volume).square().mean()
         return terms
 
-    def _moment_loss(self, residuals: dict[str, torch.Tensor], positions: torch.Tensor,
-                     coords: torch.Tensor) -> torch.Tensor:
-        """The momentum residual R (in g) integrated over the whole mass at each label group's time against the test
-        functions 1 and x - x_bar (a weak form with global linear test functions), squared and averaged over the
-        groups:  |int h0 R dX / V|^2 + sum_ab (int h0 (x - x_bar)_a R_b dX / (V l))^2,  l the mass's radius of
-        gyration. The zeroth moment is the balance of the total momentum (the pressure integrates to zero over the
-        mass), the first the spreading's and the drift's. Why: the pointwise loss can fall while R keeps one sign over
-        the whole mass (C4, the preset's five seeds: the mass-weighted mean of R_x -0.15 to -0.20 g at 0.1 s, the
-        virial -0.69 to -0.75 g at t_max, the deposit contracting inward; README), an error that moves the whole
-        deposit and that the mean square barely prices. The positions (the test functions) are not differentiated."""
-        groups = self.label_time_groups
-        if groups <= 0:
-            raise RuntimeError("loss.w_momentum needs data.label_time_groups "
-                               "(copied at fit start, or by pipeline.load_run)")
-        h0 = self.net._h0_derivatives(coords, order=1)[0].reshape(groups, -1)
-        mass = h0 / h0.sum(1, keepdim=True)  # labels uniform in area: a label's share of the mass
-        residual = torch.stack([residuals["x_momentum"], residuals["y_momentum"]], -1).reshape(groups, -1, 2)
-        zeroth, first = residual_moments(mass, residual, positions.detach().reshape(groups, -1, 2))
-        return zeroth.square().sum(-1).mean() + first.square().sum((-2, -1)).mean()
-
     def _inside_reach(self, volume_points: torch.Tensor) -> torch.Tensor:
         """(n_times, n_cells) mask of the volume points inside the front-speed bound + margin; recomputed only when
         the points are (they change at a resample)."""
@@ -279,7 +201,6 @@ class PINNModule(L.LightningModule):
         self.trainer.datamodule.to_device(self.device)
         if self.scene.dimension == 2:  # the volume term's quadrature weight
             self.volume_cell_area = self.trainer.datamodule.volume_cell_area
-        self.label_time_groups = self.trainer.datamodule.label_time_groups
         if self.trainer.datamodule.residual_pool:  # residual-based resampling scores candidates with this network
             self.trainer.datamodule.residual_fn = self.squared_residual
 
@@ -305,8 +226,6 @@ class PINNModule(L.LightningModule):
             loss = self.total_loss(terms)
             self._check_finite(loss, terms)
             self.manual_backward(loss)
-            if self.optim_cfg.get("grad_clip", 0.0):
-                self.clip_gradients(adam, gradient_clip_val=float(self.optim_cfg["grad_clip"]), gradient_clip_algorithm="norm")
             self._check_finite_grads()
             adam.step()
             if self.ema is not None:
@@ -368,9 +287,6 @@ class PINNModule(L.LightningModule):
         row = {"step": step, "stage": stage, "loss": float(loss.detach())}
         row.update({f"loss_{k}": float(v.detach()) for k, v in terms.items()})
         row["lr"] = adam.param_groups[0]["lr"]
-        if self._causal_weights is not None:
-            # the last chunk's weight: near 1 once the whole window is resolved
-            row["causal_weight_last"] = float(self._causal_weights[-1])
         self.history.append(row)
         # Straight to the logger: self.log would re-emit the last value at every step in between.
         self.log("loss", row["loss"], prog_bar=True, logger=False, batch_size=1)

@@ -19,11 +19,6 @@ Basal friction, `friction_law`:
   it is zero exactly when either U = 0 and |F| <= r (held by friction: a resting deposit is an exact solution) or
   F = r U / |U| (sliding); for |U| >> w_U |F| / r it equals the regularized residual. (Momentum
   residuals carry the sign of the regularized form: R_x = -(F_x - P_r(.)_x).)
-
-`depth_floor` h_f > 0 (m) divides all three residuals by (h + h_f): the balances per unit depth (the mass balance a
-rate of relative depth change, 1/s; the momentum balances accelerations, m/s^2), which do not vanish in a thin
-deposit or sheet (the conservative R ~ h do, so a network can lower them by thinning the material out instead of
-balancing the forces). 0: the conservative form (the paper).
 """
 from __future__ import annotations
 
@@ -45,13 +40,12 @@ class Constants2D:
     velocity_smoothing: float = 1e-3
     shear_smoothing: float = 1e-2
     friction_law: str = "regularized"  # regularized | projection (module docstring)
-    depth_floor: float = 0.0  # m; > 0: residuals per unit depth (module docstring)
 
     @classmethod
     def from_scene(cls, scene, velocity_smoothing: float = 1e-3, shear_smoothing: float = 1e-2,
-                   friction_law: str = "regularized", depth_floor: float = 0.0) -> "Constants2D":
+                   friction_law: str = "regularized") -> "Constants2D":
         return cls(scene.g_x, scene.g_y, scene.g_z, math.tan(scene.delta), math.sin(scene.phi),
-                   velocity_smoothing, shear_smoothing, friction_law, depth_floor)
+                   velocity_smoothing, shear_smoothing, friction_law)
 
 
 @dataclass
@@ -142,9 +136,6 @@ def residuals(f: Fields2D, c: Constants2D, divergences: dict[str, torch.Tensor] 
         s_x, s_y = sources(f, c)
         r_x, r_y = balance_x - s_x, balance_y - s_y
     r_mass = d["mass_t"] + d["mass_div"]
-    if c.depth_floor > 0:
-        per_depth = 1.0 / (f.h + c.depth_floor)
-        r_mass, r_x, r_y = r_mass * per_depth, r_x * per_depth, r_y * per_depth
     return {"mass": r_mass, "x_momentum": r_x, "y_momentum": r_y}
 
 
