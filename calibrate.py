@@ -1,0 +1,49 @@
+"""Back-analysis of the friction angles: `python calibrate.py case=c4 data.observations=deposit.csv
+calibrate.params=[delta_deg,phi_deg]`; the twin study: `python calibrate.py -m experiment=calibration_twins`.
+
+Validates the case, the solver settings, the parameters and bounds and the observation files, then runs the fv
+engine (design of reference solves in a process pool, GP emulator, emcee posterior) and writes calibration.json,
+posterior_samples.csv, design.csv and figures/ into the Hydra run directory. Bad input: one line on stderr, exit
+status 2, before any solve, nothing written.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+try:
+    import avalanche_pinn  # noqa: F401
+except ImportError:  # running from a clone without `pip install -e .`
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
+
+import hydra
+from omegaconf import DictConfig
+
+
+def run(cfg: DictConfig, out_dir: Path) -> dict:
+    if cfg.calibrate.get("twins"):
+        from avalanche_pinn.calibration.twins import run_twins
+
+        return run_twins(cfg, out_dir)
+    from avalanche_pinn.calibration.run import calibrate, final_lines
+
+    report = calibrate(cfg, out_dir)
+    print("\n".join(final_lines(report, out_dir)), flush=True)
+    return report
+
+
+@hydra.main(config_path="conf", config_name="calibrate", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    from hydra.core.hydra_config import HydraConfig
+
+    out_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        run(cfg, out_dir)
+    except (ValueError, KeyError, TypeError) as e:
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        print(f"error: {msg}", file=sys.stderr)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,191 @@
+"""Tables and report.md of the calibration studies, from their CSVs: `python -m avalanche_pinn.calibration.report
+[DIR]` (default results/calibration) rewrites DIR/twins_summary.csv (from twins.csv) and DIR/report.md."""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+# the issue's bar: |delta - truth| <= 0.25 deg and |phi - truth| <= 1 deg (full deposit map, 1 mm noise)
+ERROR_BAR = {"delta_deg": 0.25, "phi_deg": 1.0}
+SUMMARY_COLUMNS = ("case", "data", "noise_mm", "param", "trials", "abs_error_median", "abs_error_p90",
+                   "within_bar", "width_median", "crb_width_median", "crb_width_conditional_median",
+                   "width_over_crb_median", "coverage", "coverage_ci_lo", "coverage_ci_hi", "identifiable_share",
+                   "posterior_wall_s_median")
+
+
+def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact binomial confidence interval of a proportion k / n."""
+    from scipy.stats import beta
+
+    a = (1 - level) / 2
+    lo = 0.0 if k == 0 else float(beta.ppf(a, k, n - k + 1))
+    hi = 1.0 if k == n else float(beta.ppf(1 - a, k + 1, n - k))
+    return lo, hi
+
+
+def _f(v) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def twin_summary(rows: Iterable[dict]) -> list:
+    """One row per (case, data kind, noise, parameter): errors, widths against the Cramer-Rao bound, coverage of
+    the 90 % intervals with its exact 95 % binomial interval."""
+    groups: dict = {}
+    for r in rows:
+        key = (str(r["case"]), str(r["data"]), _f(r["noise_mm"]), str(r["param"]))
+        groups.setdefault(key, []).append(r)
+    out = []
+    for (case, data, noise, param), g in sorted(groups.items()):
+        err = np.abs([_f(r["error"]) for r in g])
+        cov = [int(_f(r["covered"])) for r in g]
+        k, n = sum(cov), len(cov)
+        lo, hi = clopper_pearson(k, n)
+        ratio = np.array([_f(r["width_over_crb"]) for r in g])
+        ratio = ratio[np.isfinite(ratio)]
+        out.append({"case": case, "data": data, "noise_mm": noise, "param": param, "trials": n,
+                    "abs_error_median": float(np.median(err)), "abs_error_p90": float(np.quantile(err, 0.9)),
+                    "within_bar": float(np.mean(err <= ERROR_BAR.get(param, math.inf))),
+                    "width_median": float(np.median([_f(r["width_90"]) for r in g])),
+                    "crb_width_median": float(np.median([_f(r["crb_width_90"]) for r in g])),
+                    "crb_width_conditional_median": float(np.median([_f(r["crb_width_90_conditional"]) for r in g])),
+                    "width_over_crb_median": float(np.median(ratio)) if ratio.size else float("nan"),
+                    "coverage": k / n, "coverage_ci_lo": lo, "coverage_ci_hi": hi,
+                    "identifiable_share": float(np.mean([int(_f(r["identifiable"])) for r in g])),
+                    "posterior_wall_s_median": float(np.median([_f(r["posterior_wall_s"]) for r in g]))})
+    return out
+
+
+def _read_csv(path: Path) -> list:
+    import pandas as pd
+
+    return pd.read_csv(path).to_dict("records")
+
+
+def _write_csv(path: Path, rows: list, columns: Iterable[str]) -> None:
+    from ..io import write_text
+
+    cols = list(columns)
+    lines = [",".join(cols)]
+    for r in rows:
+        lines.append(",".join(f"{r[c]:.6g}" if isinstance(r[c], float) else str(r[c]) for c in cols))
+    write_text(path, "\n".join(lines) + "\n")
+
+
+def collect_twins(sweep_dir: Path, out_dir: Path) -> Path:
+    """Concatenate the twins_<case>.csv files found under sweep_dir into out_dir/twins.csv (+ the summary)."""
+    from ..io import write_text
+
+    files = sorted(p for p in Path(sweep_dir).rglob("twins_*.csv") if p.name != "twins_summary.csv")
+    if not files:
+        raise ValueError(f"no twins_<case>.csv under {sweep_dir}")
+    text = [files[0].read_text().splitlines()[0]]
+    for f in files:
+        text += f.read_text().splitlines()[1:]
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    write_text(Path(out_dir) / "twins.csv", "\n".join(text) + "\n")
+    _write_csv(Path(out_dir) / "twins_summary.csv", twin_summary(_read_csv(Path(out_dir) / "twins.csv")),
+               SUMMARY_COLUMNS)
+    return Path(out_dir) / "twins.csv"
+
+
+def _md_table(rows: list, cols: list, fmt: dict | None = None) -> str:
+    fmt = fmt or {}
+    head = "| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n"
+    body = ""
+    for r in rows:
+        cells = []
+        for c in cols:
+            v = r.get(c, "")
+            if isinstance(v, float):
+                cells.append(fmt.get(c, "{:.3g}").format(v) if math.isfinite(v) else ("inf" if v > 0 else "n/a"))
+            else:
+                cells.append(str(v))
+        body += "| " + " | ".join(cells) + " |\n"
+    return head + body
+
+
+def write_report(d: Path) -> Path:
+    """report.md of the calibration results in d, from its CSVs (and manifest.json when present)."""
+    import json
+
+    from ..io import write_text
+
+    d = Path(d)
+    parts = ["# Back-analysis of the friction angles (fv engine)\n",
+             "Generated by `python -m avalanche_pinn.calibration.report` from the CSVs in this folder; how they were "
+             "made: manifest.json and docs/calibration.md.\n"]
+    man = d / "manifest.json"
+    if man.is_file():
+        m = json.loads(man.read_text())
+        parts.append(f"Commit `{m.get('commit', '?')}`, machine: {m.get('machine', '?')}.\n")
+    tw = d / "twins.csv"
+    if tw.is_file():
+        summ = twin_summary(_read_csv(tw))
+        _write_csv(d / "twins_summary.csv", summ, SUMMARY_COLUMNS)
+        parts.append("## Twin study\n")
+        parts.append("Per case, data kind, noise and parameter, over the trials: median |estimate - truth| (deg), "
+                     "share within the bar (0.25 deg for delta, 1 deg for phi), median 90 % interval width and "
+                     "the Cramer-Rao bound's 90 % width (joint; conditional: the other angle known), coverage of the "
+                     "90 % intervals with its exact 95 % binomial interval, share flagged identifiable, median "
+                     "posterior wall time per trial (s). A 0 mm noise has a 0 bound: width / CR is n/a.\n")
+        cols = ["case", "data", "noise_mm", "param", "trials", "abs_error_median", "within_bar", "width_median",
+                "crb_width_median", "crb_width_conditional_median", "width_over_crb_median", "coverage",
+                "coverage_ci_lo", "coverage_ci_hi", "identifiable_share", "posterior_wall_s_median"]
+        parts.append(_md_table(summ, cols, {"noise_mm": "{:g}", "coverage": "{:.2f}", "within_bar": "{:.2f}",
+                                            "coverage_ci_lo": "{:.2f}", "coverage_ci_hi": "{:.2f}",
+                                            "identifiable_share": "{:.2f}"}))
+        ok = [s for s in summ if 0.80 <= s["coverage"] <= 0.97]
+        parts.append(f"\nCoverage inside 80-97 %: {len(ok)} of {len(summ)} settings.\n")
+        for f in sorted(d.glob("twins_*.json")):
+            mm = json.loads(f.read_text())
+            parts.append(f"- {mm['case']}: {mm['solver_runs']} solver runs ({mm['design_runs']} design), "
+                         f"{mm['wall_time_s']:.0f} s wall in all ({mm['solve_wall_s']:.0f} s solving, "
+                         f"{mm['posterior_wall_s']:.0f} s of posteriors) on {mm['workers']} workers; emulator "
+                         f"leave-one-out RMS: " + ", ".join(f"{k} {v['loo_rmse_mm']:.3g} mm ({v['components']} "
+                                                             f"components)" for k, v in mm["emulators"].items())
+                         + "\n")
+    ta = d / "titan2d_area_delta.csv"
+    if ta.is_file():
+        parts.append("\n## delta reproducing TITAN2D's final wetted area (k_ap = 1, phi at the case value)\n")
+        parts.append(_md_table(_read_csv(ta), list(_read_csv(ta)[0].keys())))
+    bm = d / "benchmark.csv"
+    if bm.is_file():
+        parts.append("\n## Benchmark\n")
+        parts.append(_md_table(_read_csv(bm), list(_read_csv(bm)[0].keys())))
+    path = d / "report.md"
+    write_text(path, "\n".join(parts))
+    return path
+
+
+def main(argv: list | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m avalanche_pinn.calibration.report", description=__doc__)
+    ap.add_argument("dir", nargs="?", default="results/calibration")
+    ap.add_argument("--collect", metavar="SWEEP_DIR", help="first gather a twin sweep's twins_<case>.csv into DIR")
+    a = ap.parse_args(argv)
+    d = Path(a.dir)
+    if a.collect and not Path(a.collect).is_dir():
+        print(f"error: {a.collect} is not a folder", file=sys.stderr)
+        return 2
+    if not a.collect and not d.is_dir():
+        print(f"error: {d} is not a folder", file=sys.stderr)
+        return 2
+    try:
+        if a.collect:
+            collect_twins(Path(a.collect), d)
+        print(write_report(d))
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,212 @@
+"""One calibration with the fv engine: validate everything, solve the design, fit the emulators, sample the
+posterior, check it against the solver at the estimate, write calibration.json, samples and figures."""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from pathlib import Path
+from typing import Any, Callable, Optional, Sequence
+
+import numpy as np
+
+from . import posterior as post
+from .forward import Run, design_points, grid_for, scene_for, solve_batch
+from .observations import Block, load_block, noisy, observation_paths, points_block
+from .spec import CalibrationSpec, _plain, spec_from_config
+from .surrogate import BlockLikelihood, Emulator, fit_emulator
+
+logging.getLogger("emcee").setLevel(logging.ERROR)  # short-chain autocorrelation notes: reported in the json
+
+
+def fit_block_emulator(block: Block, design: np.ndarray, runs: Sequence[Run], spec: CalibrationSpec) -> Emulator:
+    Y = np.stack([block.extract(r) / block.scale for r in runs])
+    lo, hi = spec.lo_hi()
+    return fit_emulator(design, Y, lo, hi, max_components=spec.max_components, seed=spec.seed)
+
+
+def posterior_from(spec: CalibrationSpec, pairs: Sequence[tuple], seed: Optional[int] = None) -> dict:
+    """Posterior of the angles given (block, emulator, observed values) triples... as pairs (emulator, block,
+    observed): grid, profiles, emcee samples and the per-parameter summary."""
+    lo, hi = spec.lo_hi()
+    logliks = [BlockLikelihood(em, obs / blk.scale, blk.noise) for em, blk, obs in pairs]
+    lp = post.log_posterior_fn(logliks, lo, hi)
+    axes, glp = post.evaluate_grid(lp, lo, hi, spec.profile_points if len(lo) == 2 else 8 * spec.profile_points)
+    prof = post.profiles(axes, glp)
+    s = post.sample(lp, lo, hi, spec.n_walkers, spec.n_steps, spec.n_burn, spec.seed if seed is None else seed,
+                    start_grid=(axes, glp))
+    summ = post.summarise(s["samples"], spec.params, spec.bounds, prof, axes, spec.identifiable_max_fraction)
+    i_map = np.unravel_index(int(np.argmax(glp)), glp.shape)
+    for i, name in enumerate(spec.params):
+        summ[name]["map_grid"] = float(axes[i][i_map[i]])
+    return {"axes": axes, "grid": glp, "profiles": prof, "samples": s["samples"], "acceptance": s["acceptance"],
+            "autocorr": s["autocorr"], "summary": summ, "logpost": lp}
+
+
+def crb_from_jacobians(jacs: Sequence[np.ndarray], noises: Sequence[float]) -> dict:
+    """Cramer-Rao bound of the stacked blocks: J whitened per block (values / scale per degree), noise sigma per
+    block (whitened); blocks with zero noise make the bound 0."""
+    if any(n == 0 for n in noises):
+        d = jacs[0].shape[1]
+        return post.cramer_rao(np.zeros((1, d)), 0.0)
+    J = np.concatenate([j / n for j, n in zip(jacs, noises)], axis=0)
+    return post.cramer_rao(J, 1.0)
+
+
+def _theta_dicts(spec: CalibrationSpec, rows) -> list:
+    return [dict(zip(spec.params, (float(v) for v in row))) for row in rows]
+
+
+def prepare(cfg: Any) -> dict:
+    """Everything checked before any solve: spec, scene, grid, observation blocks (ValueError, one line)."""
+    spec = spec_from_config(cfg.calibrate)
+    case = _plain(cfg.case)
+    if case.get("kind") not in ("pile2d", "strip2d"):
+        raise ValueError(f"case={case.get('name')}: calibration needs a 2D case (kind pile2d or strip2d)")
+    ref = dict(_plain(cfg.reference) or {})
+    scene = scene_for(case, {})
+    x, y = grid_for(case, ref)
+    for p in spec.params:
+        lo, hi = spec.bounds[p]
+        if p == "delta_deg" and lo <= math.degrees(scene.zeta):
+            raise ValueError(f"calibrate.bounds.delta_deg=[{lo}, {hi}] reaches the slope angle "
+                             f"{math.degrees(scene.zeta):g} deg: the flow would never stop")
+    data = _plain(cfg.get("data")) or {}
+    paths = observation_paths(data.get("observations"))
+    blocks = [load_block(p, scene, x, y, spec) for p in paths]
+    return {"spec": spec, "case": case, "ref": ref, "scene": scene, "x": x, "y": y, "blocks": blocks}
+
+
+def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> dict:
+    t0 = time.perf_counter()
+    p = prepare(cfg)
+    spec, case, ref, scene, blocks = p["spec"], p["case"], p["ref"], p["scene"], p["blocks"]
+    out_dir = Path(out_dir)
+    truth = None
+    n_runs = 0
+    extra_runs = []
+    if not blocks:  # synthetic twin at the case's own angles: P1-P10 sampled from the reference, plus noise
+        truth = {k: float(case[k]) for k in spec.params}
+        extra_runs = [truth]
+    design = design_points(spec.bounds, spec.params, spec.n_design, spec.design, spec.seed)
+    t_solve = time.perf_counter()
+    runs = solve_batch(case, ref, _theta_dicts(spec, design) + extra_runs, spec.workers)
+    n_runs += len(runs)
+    if truth is not None:
+        truth_run = runs.pop()
+        pts = scene.observation_points
+        if not pts:
+            raise ValueError(f"case {case.get('name')} has no observation_points_m; give data.observations")
+        rng = np.random.default_rng(spec.seed)
+        b = points_block([q[0] for q in pts], [q[1] for q in pts], np.zeros(len(pts)), spec.noise_mm, p["x"], p["y"],
+                         name="synthetic_P1-P10")
+        b.observed = np.maximum(noisy(b.extract(truth_run), b.scale, b.noise, rng), 0.0)
+        blocks = [b]
+    wall_design = time.perf_counter() - t_solve
+    t_fit = time.perf_counter()
+    ems = [fit_block_emulator(b, design, runs, spec) for b in blocks]
+    wall_fit = time.perf_counter() - t_fit
+    t_post = time.perf_counter()
+    pos = posterior_from(spec, [(em, b, b.observed) for em, b in zip(ems, blocks)])
+    wall_post = time.perf_counter() - t_post
+    lo, hi = spec.lo_hi()
+    sens = {}
+    for em, b in zip(ems, blocks):
+        sens[b.name] = post.sobol_indices(lambda X, em=em: em.predict_scores(X)[0], spec.params, lo, hi,
+                                          spec.sensitivity_n, spec.seed)
+    # the solver at the estimate (misfit, fitted deposit) and around it (finite-difference sensitivities)
+    est = np.array([pos["summary"][n]["estimate"] for n in spec.params])
+    step = np.full(len(est), spec.fd_step_deg)
+    fd = post.fd_points(est, step, lo, hi) if spec.crb else []
+    check = solve_batch(case, ref, _theta_dicts(spec, [est] + fd), spec.workers)
+    n_runs += len(check)
+    est_run = check[0]
+    misfit = {}
+    for b in blocks:
+        f = b.extract(est_run)
+        r = f - b.observed
+        misfit[b.name] = {"kind": b.kind, "n_values": b.size, "rms": float(np.sqrt(np.mean(r**2))),
+                          "rms_whitened": float(np.sqrt(np.mean((r / b.scale) ** 2))), "unit": b.unit,
+                          "chi2": float(np.sum((r / b.scale) ** 2) / b.noise**2) if b.noise > 0 else None}
+    crb = None
+    if spec.crb:
+        jacs = [post.jacobian_from_points([b.extract(r) / b.scale for r in check[1:]], fd) for b in blocks]
+        crb = crb_from_jacobians(jacs, [b.noise for b in blocks])
+    wall = time.perf_counter() - t0
+    summary = pos["summary"]
+    for i, n in enumerate(spec.params):
+        if crb is not None:
+            summary[n]["crb_sd"] = float(crb["sd"][i])
+            summary[n]["crb_width_90"] = float(crb["width_90"][i])
+            w = crb["width_90"][i]
+            summary[n]["width_over_crb"] = float(summary[n]["width_90"] / w) if w > 0 and math.isfinite(w) else None
+        if truth is not None:
+            summary[n]["truth"] = truth[n]
+    fixed = {k: float(case[k]) for k in ("delta_deg", "phi_deg") if k not in spec.params}
+    report = {
+        "case": case.get("name"),
+        "engine": spec.engine,
+        "status": "ok",
+        "estimate_is": "posterior median",
+        "params": list(spec.params),
+        "fixed": fixed,
+        "parameters": summary,
+        "identifiable": {n: summary[n]["identifiable"] for n in spec.params},
+        "misfit_at_estimate": misfit,
+        "observations": [{"name": b.name, "kind": b.kind, "n_values": b.size, "noise_sigma": b.noise,
+                          "noise_unit": "mm" if b.kind in ("points", "map") else "sigma"} for b in blocks],
+        "synthetic_truth": truth,
+        "emulator": {b.name: {"components": em.k, "explained_variance": em.explained,
+                              "loo_rmse_whitened": em.loo_rmse,
+                              "loo_rmse_unit": "mm" if b.kind in ("points", "map") else "sigma",
+                              "variance_scale_loo": em.var_scale.tolist(), "truncation_var": em.tau2}
+                     for em, b in zip(ems, blocks)},
+        "sensitivity_sobol": sens,
+        "mcmc": {"walkers": spec.n_walkers, "steps": spec.n_steps, "burn": spec.n_burn,
+                 "acceptance": pos["acceptance"], "autocorr_steps": pos["autocorr"],
+                 "samples": int(len(pos["samples"]))},
+        "cost": {"solver_runs": n_runs, "solver_runs_from_cache": int(sum(r.from_cache for r in runs + check)),
+                 "design_runs": len(design), "workers": spec.workers, "wall_time_s": wall,
+                 "design_wall_s": wall_design, "emulator_fit_s": wall_fit, "posterior_s": wall_post},
+        "reference": {k: ref.get(k) for k in ("dx", "order", "limiter", "earth_pressure", "stopping")},
+    }
+    write_outputs(out_dir, spec, report, design, runs, pos, blocks, check, truth)
+    return report
+
+
+def write_outputs(out_dir: Path, spec, report: dict, design, runs, pos, blocks, check, truth) -> None:
+    from ..io import write_text
+    from . import figures
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    write_text(out_dir / "calibration.json", json.dumps(report, indent=2, default=float) + "\n")
+    lines = [",".join(spec.params)] + [",".join(f"{v:.6g}" for v in row) for row in pos["samples"]]
+    write_text(out_dir / "posterior_samples.csv", "\n".join(lines) + "\n")
+    lines = [",".join(list(spec.params) + ["wall_s", "from_cache", "hash"])]
+    for row, r in zip(design, runs):
+        lines.append(",".join([f"{v:.6g}" for v in row] + [f"{r.wall_s:.3f}", str(int(r.from_cache)), r.hash]))
+    write_text(out_dir / "design.csv", "\n".join(lines) + "\n")
+    figures.profile_figure(fig_dir / "misfit_profiles.png", spec.params, pos["axes"], pos["profiles"],
+                           report["parameters"], truth)
+    figures.pairs_figure(fig_dir / "posterior_pairs.png", spec.params, pos["samples"], spec.bounds, truth)
+    for b in blocks:
+        figures.fit_figure(fig_dir / f"fit_{b.name}.png", b, b.extract(check[0]), check[0])
+
+
+def final_lines(report: dict, out_dir: Path) -> list:
+    lines = [f"calibration {report['case']} ({report['engine']}): {out_dir}"]
+    for n, s in report["parameters"].items():
+        lo, hi = s["interval_90"]
+        crb = s.get("crb_width_90")
+        extra = f", CR-bound width {crb:.3g}" if crb is not None else ""
+        flag = "" if s["identifiable"] else f"  NOT IDENTIFIABLE ({s['identifiability_reason']})"
+        lines.append(f"  {n} = {s['estimate']:.3f} deg, 90 % interval [{lo:.3f}, {hi:.3f}] "
+                     f"(width {s['width_90']:.3f}{extra}){flag}")
+    c = report["cost"]
+    lines.append(f"  cost: {c['solver_runs']} solver runs ({c['solver_runs_from_cache']} from cache), "
+                 f"{c['wall_time_s']:.1f} s wall on {c['workers']} worker(s)")
+    lines.append(f"  figures: {out_dir / 'figures'}")
+    return lines

@@ -1,0 +1,139 @@
+"""The `calibrate.*` settings, validated before any solve (bad input: ValueError with one line)."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+# calibratable parameters: config name -> the case key it replaces (angles in degrees)
+PARAMS = ("delta_deg", "phi_deg")
+ENGINES = ("fv", "pinn")
+DESIGNS = ("sobol", "lhs")
+
+
+def _plain(node: Any) -> Any:
+    try:
+        from omegaconf import DictConfig, ListConfig, OmegaConf
+
+        if isinstance(node, (DictConfig, ListConfig)):
+            return OmegaConf.to_container(node, resolve=True)
+    except ImportError:  # pragma: no cover
+        pass
+    return node
+
+
+@dataclass(frozen=True)
+class CalibrationSpec:
+    params: tuple  # names from PARAMS, in order
+    bounds: dict  # name -> (lo, hi) in degrees
+    engine: str = "fv"
+    noise_mm: float = 1.0  # Gaussian noise sigma of depth observations (mm)
+    footprint_sigma_m: float = 0.005  # sigma of footprint lengths (m); area sigma = this x the perimeter
+    area_sigma_m2: float = 0.002  # sigma of a wetted-area observation (m^2)
+    design: str = "sobol"
+    n_design: int = 32
+    workers: int = 2
+    seed: int = 0
+    n_walkers: int = 32
+    n_steps: int = 1500
+    n_burn: int = 500
+    profile_points: int = 81
+    fd_step_deg: float = 0.5
+    crb: bool = True
+    max_components: int = 12
+    sensitivity_n: int = 256
+    identifiable_max_fraction: float = 0.6
+    extra: dict = field(default_factory=dict)
+
+    def lo_hi(self) -> tuple[list, list]:
+        return [self.bounds[p][0] for p in self.params], [self.bounds[p][1] for p in self.params]
+
+
+def _num(cfg: dict, key: str, default: Any, kind=float) -> Any:
+    v = cfg.get(key, default)
+    if v is None:
+        v = default
+    try:
+        out = kind(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"calibrate.{key}={v!r} is not a number")
+    if isinstance(out, float) and not math.isfinite(out):
+        raise ValueError(f"calibrate.{key}={v!r} is not finite")
+    return out
+
+
+def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
+    """A validated spec from a `calibrate` config node (dict-like); `params` overrides calibrate.params."""
+    cfg = dict(_plain(node) or {})
+    raw = params if params is not None else cfg.get("params")
+    raw = _plain(raw)
+    if raw is None or isinstance(raw, str):
+        raw = [] if raw is None else [s for s in raw.strip("[] ").split(",") if s.strip()]
+    names = tuple(str(p).strip() for p in raw)
+    if not names:
+        raise ValueError(f"calibrate.params is empty; choose from {', '.join(PARAMS)}")
+    for p in names:
+        if p not in PARAMS:
+            raise ValueError(f"calibrate.params: unknown parameter {p!r}; choose from {', '.join(PARAMS)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"calibrate.params lists a parameter twice: {list(names)}")
+    bounds_cfg = dict(cfg.get("bounds") or {})
+    bounds = {}
+    for p in names:
+        b = bounds_cfg.get(p)
+        if b is None or len(b) != 2:
+            raise ValueError(f"calibrate.bounds.{p} must be [lo, hi] in degrees, got {b!r}")
+        try:
+            lo, hi = float(b[0]), float(b[1])
+        except (TypeError, ValueError):
+            raise ValueError(f"calibrate.bounds.{p}={b!r} is not a pair of numbers")
+        if not (math.isfinite(lo) and math.isfinite(hi)) or not hi > lo:
+            raise ValueError(f"calibrate.bounds.{p}=[{b[0]}, {b[1]}] is empty or inverted (need lo < hi)")
+        if lo <= 0.0 or hi >= 90.0:
+            raise ValueError(f"calibrate.bounds.{p}=[{lo}, {hi}] must lie inside (0, 90) degrees")
+        bounds[p] = (lo, hi)
+    engine = str(cfg.get("engine", "fv"))
+    if engine not in ENGINES:
+        raise ValueError(f"calibrate.engine={engine!r}; expected one of {', '.join(ENGINES)}")
+    if engine == "pinn":
+        raise ValueError("calibrate.engine=pinn is planned, not implemented yet; use calibrate.engine=fv")
+    design = str(cfg.get("design", "sobol"))
+    if design not in DESIGNS:
+        raise ValueError(f"calibrate.design={design!r}; expected one of {', '.join(DESIGNS)}")
+    spec = CalibrationSpec(
+        params=names,
+        bounds=bounds,
+        engine=engine,
+        noise_mm=_num(cfg, "noise_mm", 1.0),
+        footprint_sigma_m=_num(cfg, "footprint_sigma_m", 0.005),
+        area_sigma_m2=_num(cfg, "area_sigma_m2", 0.002),
+        design=design,
+        n_design=_num(cfg, "n_design", 32, int),
+        workers=_num(cfg, "workers", 2, int),
+        seed=_num(cfg, "seed", 0, int),
+        n_walkers=_num(cfg, "n_walkers", 32, int),
+        n_steps=_num(cfg, "n_steps", 1500, int),
+        n_burn=_num(cfg, "n_burn", 500, int),
+        profile_points=_num(cfg, "profile_points", 81, int),
+        fd_step_deg=_num(cfg, "fd_step_deg", 0.5),
+        crb=bool(cfg.get("crb", True)),
+        max_components=_num(cfg, "max_components", 12, int),
+        sensitivity_n=_num(cfg, "sensitivity_n", 256, int),
+        identifiable_max_fraction=_num(cfg, "identifiable_max_fraction", 0.6),
+    )
+    if spec.noise_mm < 0:
+        raise ValueError(f"calibrate.noise_mm must be >= 0, got {spec.noise_mm}")
+    if spec.footprint_sigma_m <= 0 or spec.area_sigma_m2 <= 0:
+        raise ValueError("calibrate.footprint_sigma_m and calibrate.area_sigma_m2 must be > 0")
+    if spec.n_design < 4 * len(names):
+        raise ValueError(f"calibrate.n_design={spec.n_design} is too small for {len(names)} parameter(s) "
+                         f"(need >= {4 * len(names)})")
+    if spec.workers < 1:
+        raise ValueError(f"calibrate.workers must be >= 1, got {spec.workers}")
+    if spec.n_walkers < 2 * len(names) + 2 or spec.n_steps <= spec.n_burn or spec.n_burn < 0:
+        raise ValueError("calibrate: need n_walkers >= 2 x params + 2 and 0 <= n_burn < n_steps")
+    if spec.fd_step_deg <= 0 or spec.profile_points < 5:
+        raise ValueError("calibrate: fd_step_deg must be > 0 and profile_points >= 5")
+    if not 0 < spec.identifiable_max_fraction <= 1:
+        raise ValueError("calibrate.identifiable_max_fraction must be in (0, 1]")
+    return spec

@@ -1,0 +1,152 @@
+"""A Gaussian-process emulator of a block of solver outputs: PCA of the (whitened) outputs over the design, one GP
+(scikit-learn, Matern 5/2 with a length per parameter) per retained component.
+
+The GP's own predictive variance is rescaled per component so that its leave-one-out standardised residuals have
+unit mean square (never shrunk below the GP's own): that variance enters the likelihood, so an imperfect emulator
+widens the posterior instead of making it over-confident. The variance left outside the retained components
+(tau^2 per value) is added to the noise of the orthogonal complement.
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Emulator:
+    lo: np.ndarray
+    hi: np.ndarray
+    mean: np.ndarray  # (m,) whitened output mean over the design
+    W: np.ndarray  # (m, k) orthonormal components
+    X: np.ndarray  # (n, d) design in [0, 1]^d
+    amp: np.ndarray  # (k,) kernel amplitude (normalised score units)
+    length: np.ndarray  # (k, d) length scales
+    nugget: np.ndarray  # (k,) white-noise level
+    Linv: np.ndarray  # (k, n, n) inverse Cholesky factor of the training covariance
+    alpha: np.ndarray  # (k, n)
+    y_mean: np.ndarray  # (k,) score normalisation
+    y_std: np.ndarray  # (k,)
+    var_scale: np.ndarray  # (k,) LOO calibration factor of the predictive variance
+    tau2: float  # truncation variance per value (whitened units)
+    loo_rmse: float  # leave-one-out RMS error per value (whitened units), truncation included
+    loo_rmse_components: np.ndarray  # (k,)
+    explained: float  # share of the design variance in the retained components
+
+    @property
+    def k(self) -> int:
+        return int(self.W.shape[1])
+
+    @property
+    def m(self) -> int:
+        return int(self.W.shape[0])
+
+    def _unit(self, theta: np.ndarray) -> np.ndarray:
+        return (np.atleast_2d(theta) - self.lo) / (self.hi - self.lo)
+
+    def predict_scores(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and (calibrated) variance of the component scores at theta (b, d) in degrees: (b, k) each."""
+        u = self._unit(theta)
+        diff = (u[None, :, None, :] - self.X[None, None, :, :]) / self.length[:, None, None, :]  # (k, b, n, d)
+        r = np.sqrt(np.sum(diff * diff, axis=-1))
+        s5r = np.sqrt(5.0) * r
+        Kt = self.amp[:, None, None] * (1.0 + s5r + 5.0 / 3.0 * r * r) * np.exp(-s5r)  # (k, b, n)
+        mu = np.einsum("kbn,kn->kb", Kt, self.alpha)
+        v = np.einsum("kbn,kmn->kbm", Kt, self.Linv)  # L^-1 k(X, x*), as in the regressor's own predict
+        var = self.amp[:, None] + self.nugget[:, None] - np.sum(v * v, axis=-1)
+        var = np.maximum(var, 1e-12 * (self.amp[:, None] + self.nugget[:, None]))
+        mean = (mu * self.y_std[:, None] + self.y_mean[:, None]).T
+        var = (var * (self.y_std**2 * self.var_scale)[:, None]).T
+        return mean, var
+
+    def predict(self, theta: np.ndarray) -> np.ndarray:
+        """Emulated whitened outputs (b, m)."""
+        c, _ = self.predict_scores(theta)
+        return self.mean[None, :] + c @ self.W.T
+
+
+def _fit_gp(X: np.ndarray, y: np.ndarray, seed: int):
+    from sklearn.exceptions import ConvergenceWarning
+    from sklearn.gaussian_process import GaussianProcessRegressor
+    from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+    d = X.shape[1]
+    kernel = (ConstantKernel(1.0, (1e-4, 1e4)) * Matern(length_scale=np.full(d, 0.5), length_scale_bounds=(1e-2, 10.0),
+                                                        nu=2.5)
+              + WhiteKernel(1e-6, (1e-12, 1e-1)))
+    gp = GaussianProcessRegressor(kernel=kernel, normalize_y=True, n_restarts_optimizer=1, random_state=seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        gp.fit(X, y)
+    kern = gp.kernel_
+    amp = float(kern.k1.k1.constant_value)
+    length = np.atleast_1d(kern.k1.k2.length_scale).astype(float) * np.ones(d)
+    nugget = float(kern.k2.noise_level)
+    K = kern(X)
+    K[np.diag_indices_from(K)] += 1e-10 * amp  # jitter, as the regressor's alpha
+    L = np.linalg.cholesky(K)
+    Linv = np.linalg.solve(L, np.eye(len(K)))
+    Kinv = Linv.T @ Linv
+    y_mean = float(np.ravel(gp._y_train_mean)[0])
+    y_std = float(np.ravel(gp._y_train_std)[0]) or 1.0
+    yn = (y - y_mean) / y_std
+    alpha = Kinv @ yn
+    # closed-form leave-one-out residuals and variances at the fitted hyper-parameters (normalised units)
+    dinv = np.diag(Kinv)
+    loo_r = alpha / dinv
+    loo_var = 1.0 / dinv
+    z2 = float(np.mean(loo_r**2 / loo_var))
+    return amp, length, nugget, Linv, alpha, y_mean, y_std, max(1.0, z2), loo_r * y_std
+
+
+def fit_emulator(theta: np.ndarray, Y: np.ndarray, lo, hi, max_components: int = 12, seed: int = 0,
+                 explained: float = 1.0 - 1e-7) -> Emulator:
+    """Fit the emulator to design angles theta (n, d) (degrees) and whitened outputs Y (n, m)."""
+    theta = np.atleast_2d(np.asarray(theta, float))
+    Y = np.asarray(Y, float)
+    n, m = Y.shape
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    X = (theta - lo) / (hi - lo)
+    mean = Y.mean(axis=0)
+    Yc = Y - mean
+    U, S, Vt = np.linalg.svd(Yc, full_matrices=False)
+    var = S**2
+    total = float(var.sum())
+    if total <= 0:
+        k = 1
+    else:
+        cum = np.cumsum(var) / total
+        k = int(np.searchsorted(cum, explained) + 1)
+    k = max(1, min(k, max_components, n - 2, len(S)))
+    W = Vt[:k].T
+    C = Yc @ W
+    resid = Yc - C @ W.T
+    # truncation variance per value, with the degrees of freedom the components took
+    tau2 = float(np.sum(resid**2) / (max(n - k - 1, 1) * m))
+    parts = [_fit_gp(X, C[:, j], seed + j) for j in range(k)]
+    amp, length, nugget, Linv, alpha, y_mean, y_std, vs, loo = (np.array(v) for v in zip(*parts))
+    loo_rmse_c = np.sqrt(np.mean(loo**2, axis=1))
+    loo_rmse = float(np.sqrt((np.sum(loo**2) / n + tau2 * m * (n - k - 1) / max(n, 1)) / m))
+    return Emulator(lo=lo, hi=hi, mean=mean, W=W, X=X, amp=amp, length=length, nugget=nugget, Linv=Linv,
+                    alpha=alpha, y_mean=y_mean, y_std=y_std, var_scale=vs, tau2=tau2, loo_rmse=loo_rmse,
+                    loo_rmse_components=loo_rmse_c, explained=float(var[:k].sum() / total) if total > 0 else 1.0)
+
+
+class BlockLikelihood:
+    """Gaussian log-likelihood of one observation block under the emulator: noise sigma^2 (whitened) plus the
+    emulator's calibrated variance in the components, sigma^2 + tau^2 in their orthogonal complement."""
+
+    def __init__(self, emulator: Emulator, observed_white: np.ndarray, noise: float):
+        self.em = emulator
+        z = np.asarray(observed_white, float) - emulator.mean
+        self.a = emulator.W.T @ z
+        self.perp2 = max(float(z @ z - self.a @ self.a), 0.0)
+        self.d = max(noise**2 + emulator.tau2, 1e-10)
+        rest = emulator.m - emulator.k
+        self.const = -0.5 * (self.perp2 / self.d + rest * np.log(self.d)) if rest > 0 else 0.0
+
+    def __call__(self, theta: np.ndarray) -> np.ndarray:
+        mean, var = self.em.predict_scores(theta)
+        v = var + self.d
+        return -0.5 * np.sum((self.a[None, :] - mean) ** 2 / v + np.log(v), axis=1) + self.const
