@@ -20,4 +20,5 @@ crb: true
 max_components: 12         # principal components of each observed quantity emulated by a GP
 sensitivity_n: 256         # SALib Sobol base sample on the emulator
 identifiable_max_fraction: 0.6   # a 90 % interval wider than this share of the bounds: not identifiable
+observed_area_m2: null     # a final wetted area (m^2, h > H0/50) to fit, e.g. a published run's
 twins: null                # set by experiment=calibration_twins

@@ -147,14 +147,18 @@ def jacobian_from_points(values: list, pts: list) -> np.ndarray:
 def cramer_rao(J: np.ndarray, sigma: float | np.ndarray) -> dict:
     """Cramer-Rao bound of unbiased estimates from data y = f(theta) + N(0, sigma^2): cov >= (J^T J / sigma^2)^-1.
     J (m, d) in data units per parameter unit; sigma a scalar or a per-value array. Returns the covariance, the
-    standard deviations and the matching 90 % interval widths (2 x 1.645 sd); sigma = 0 gives 0."""
+    standard deviations and the matching 90 % interval widths (2 x 1.645 sd), and the widths of each parameter
+    alone (the others known: 2 x 1.645 / sqrt(F_ii)); sigma = 0 gives 0."""
     J = np.atleast_2d(np.asarray(J, float))
     s = np.broadcast_to(np.asarray(sigma, float), (J.shape[0],))
     if np.all(s == 0):
         d = J.shape[1]
-        return {"cov": np.zeros((d, d)), "sd": np.zeros(d), "width_90": np.zeros(d)}
+        return {"cov": np.zeros((d, d)), "sd": np.zeros(d), "width_90": np.zeros(d),
+                "width_90_conditional": np.zeros(d)}
     Jw = J / s[:, None]
     F = Jw.T @ Jw
+    with np.errstate(divide="ignore"):
+        cond = 2.0 * Z90 / np.sqrt(np.diag(F))  # each parameter alone, the others known
     try:
         cov = np.linalg.inv(F)
         if not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0):
@@ -162,7 +166,7 @@ def cramer_rao(J: np.ndarray, sigma: float | np.ndarray) -> dict:
     except np.linalg.LinAlgError:  # a parameter the data do not see: an unbounded variance
         cov = np.full_like(F, np.inf)
     sd = np.sqrt(np.diag(cov))
-    return {"cov": cov, "sd": sd, "width_90": 2.0 * Z90 * sd}
+    return {"cov": cov, "sd": sd, "width_90": 2.0 * Z90 * sd, "width_90_conditional": cond}
 
 
 def sobol_indices(f: Callable[[np.ndarray], np.ndarray], names: Sequence[str], lo, hi, n: int, seed: int) -> dict:

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import posterior as post
 from .forward import Run, design_points, grid_for, scene_for, solve_batch
-from .observations import Block, load_block, noisy, observation_paths, points_block
+from .observations import Block, area_block, load_block, noisy, observation_paths, points_block
 from .spec import CalibrationSpec, _plain, spec_from_config
 from .surrogate import BlockLikelihood, Emulator, fit_emulator
 
@@ -75,6 +75,15 @@ def prepare(cfg: Any) -> dict:
     data = _plain(cfg.get("data")) or {}
     paths = observation_paths(data.get("observations"))
     blocks = [load_block(p, scene, x, y, spec) for p in paths]
+    area = (_plain(cfg.calibrate) or {}).get("observed_area_m2")
+    if area is not None:  # one final wetted area (h > H0/50), e.g. a published run's
+        try:
+            area = float(area)
+        except (TypeError, ValueError):
+            raise ValueError(f"calibrate.observed_area_m2={area!r} is not a number")
+        if not (math.isfinite(area) and area > 0):
+            raise ValueError(f"calibrate.observed_area_m2 must be > 0, got {area}")
+        blocks.append(area_block(area, spec.area_sigma_m2, scene.wet_threshold, name="wetted_area"))
     return {"spec": spec, "case": case, "ref": ref, "scene": scene, "x": x, "y": y, "blocks": blocks}
 
 
@@ -128,7 +137,9 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
         r = f - b.observed
         misfit[b.name] = {"kind": b.kind, "n_values": b.size, "rms": float(np.sqrt(np.mean(r**2))),
                           "rms_whitened": float(np.sqrt(np.mean((r / b.scale) ** 2))), "unit": b.unit,
-                          "chi2": float(np.sum((r / b.scale) ** 2) / b.noise**2) if b.noise > 0 else None}
+                          "chi2": float(np.sum((r / b.scale) ** 2) / b.noise**2) if b.noise > 0 else None,
+                          "fitted": f.tolist() if b.size <= 40 else None,
+                          "observed": b.observed.tolist() if b.size <= 40 else None}
     crb = None
     if spec.crb:
         jacs = [post.jacobian_from_points([b.extract(r) / b.scale for r in check[1:]], fd) for b in blocks]
@@ -139,6 +150,7 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
         if crb is not None:
             summary[n]["crb_sd"] = float(crb["sd"][i])
             summary[n]["crb_width_90"] = float(crb["width_90"][i])
+            summary[n]["crb_width_90_conditional"] = float(crb["width_90_conditional"][i])
             w = crb["width_90"][i]
             summary[n]["width_over_crb"] = float(summary[n]["width_90"] / w) if w > 0 and math.isfinite(w) else None
         if truth is not None:
@@ -163,6 +175,8 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
                               "variance_scale_loo": em.var_scale.tolist(), "truncation_var": em.tau2}
                      for em, b in zip(ems, blocks)},
         "sensitivity_sobol": sens,
+        # the largest value each observed quantity reached over the design (says whether a value is reachable)
+        "design_max": {b.name: float(np.max([np.max(b.extract(r)) for r in runs])) for b in blocks},
         "mcmc": {"walkers": spec.n_walkers, "steps": spec.n_steps, "burn": spec.n_burn,
                  "acceptance": pos["acceptance"], "autocorr_steps": pos["autocorr"],
                  "samples": int(len(pos["samples"]))},

@@ -1,0 +1,215 @@
+"""The friction-angle back-analysis (calibrate.py, avalanche_pinn.calibration): input checks, the statistics
+against analytic answers, and tiny end-to-end calibrations on a coarse C4 grid."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, compose
+
+pytest.importorskip("emcee")
+pytest.importorskip("sklearn")
+pytest.importorskip("SALib")
+
+from avalanche_pinn.calibration import posterior as post  # noqa: E402
+from avalanche_pinn.calibration.forward import design_points  # noqa: E402
+from avalanche_pinn.calibration.report import clopper_pearson, twin_summary, write_report  # noqa: E402
+from avalanche_pinn.calibration.spec import spec_from_config  # noqa: E402
+from avalanche_pinn.calibration.surrogate import BlockLikelihood, fit_emulator  # noqa: E402
+
+COARSE = ["reference.dx=0.04", "calibrate.n_design=12", "calibrate.n_steps=600", "calibrate.n_burn=200",
+          "calibrate.n_walkers=16", "calibrate.profile_points=41", "calibrate.sensitivity_n=64"]
+
+
+def _points_csv(path: Path, rows) -> Path:
+    path.write_text("x,y,t,h\n" + "".join(",".join(str(v) for v in r) + "\n" for r in rows))
+    return path
+
+
+# ---- bad input: one line, exit 2, nothing written, before any solve ------------------------------------------
+def test_bad_input_exits_2_with_one_line(tmp_path):
+    good_t = 0.95
+    outside = _points_csv(tmp_path / "outside.csv", [(0.0, 0.0, good_t, 0.01), (2.5, 0.0, good_t, 0.01)])
+    wrong_t = _points_csv(tmp_path / "wrong_t.csv", [(0.0, 0.0, 0.5, 0.01)])
+    cases = {
+        "unknown": (["calibrate.params=[delta_deg,zeta_deg]"], "unknown parameter 'zeta_deg'"),
+        "inverted": (["calibrate.bounds.delta_deg=[30,25]"], "empty or inverted"),
+        "empty": (["calibrate.bounds.phi_deg=[24,24]"], "empty or inverted"),
+        "outside": ([f"data.observations={outside}"], "outside the domain"),
+        "wrong_t": ([f"data.observations={wrong_t}"], "is not the case's t_max"),
+        "missing": ([f"data.observations={tmp_path / 'nope.csv'}"], "not found"),
+        "pinn": (["calibrate.engine=pinn"], "planned"),
+    }
+    procs = {}
+    for name, (ov, _) in cases.items():
+        run_dir = tmp_path / f"run_{name}"
+        procs[name] = (run_dir, subprocess.Popen(
+            [sys.executable, str(ROOT / "calibrate.py"), "case=c4", f"hydra.run.dir={run_dir}",
+             f"reference.cache_dir={tmp_path / 'cache'}"] + ov,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path))
+    for name, (run_dir, p) in procs.items():
+        out, err = p.communicate(timeout=120)
+        assert p.returncode == 2, (name, out, err)
+        lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+        assert len(lines) == 1 and lines[0].startswith("error: "), (name, err)
+        assert cases[name][1] in lines[0], (name, lines[0])
+        assert not (run_dir / "calibration.json").exists()
+    assert not (tmp_path / "cache").exists()  # no solve ran
+
+
+def test_spec_validation():
+    base = {"params": ["delta_deg"], "bounds": {"delta_deg": [20, 30]}}
+    assert spec_from_config(base).bounds["delta_deg"] == (20.0, 30.0)
+    with pytest.raises(ValueError, match="calibrate.bounds.phi_deg"):
+        spec_from_config({**base, "params": ["delta_deg", "phi_deg"]})
+    with pytest.raises(ValueError, match="twice"):
+        spec_from_config({**base, "params": ["delta_deg", "delta_deg"]})
+    with pytest.raises(ValueError, match="inside \\(0, 90\\)"):
+        spec_from_config({**base, "bounds": {"delta_deg": [20, 95]}})
+    with pytest.raises(ValueError, match="noise_mm"):
+        spec_from_config({**base, "noise_mm": -1})
+
+
+def test_footprint_and_map_files_checked_against_the_grid(tmp_path):
+    from avalanche_pinn.calibration.run import prepare
+
+    ov = ["case=c4", "reference.dx=0.04"]
+    np.save(tmp_path / "mask_bad.npy", np.ones((3, 3), bool))
+    with pytest.raises(ValueError, match="the reference grid is \\(30, 20\\)"):
+        prepare(compose(ov + [f"data.observations={tmp_path / 'mask_bad.npy'}"], config_name="calibrate"))
+    np.savez(tmp_path / "map_bad.npz", h=np.zeros((30, 21)))
+    with pytest.raises(ValueError, match="deposit map"):
+        prepare(compose(ov + [f"data.observations={tmp_path / 'map_bad.npz'}"], config_name="calibrate"))
+    (tmp_path / "poly.csv").write_text("x,y\n-0.1,-0.1\n0.2,-0.1\n0.2,0.1\n-0.1,0.1\n")
+    blocks = prepare(compose(ov + [f"data.observations={tmp_path / 'poly.csv'}"], config_name="calibrate"))["blocks"]
+    mask = blocks[0].meta["mask"]
+    # a 0.3 m x 0.2 m rectangle on 4 cm cells: the cell centres inside it
+    assert mask.sum() == 8 * 5 or abs(blocks[0].observed[0] - 0.06) < 0.02
+    assert blocks[0].kind == "footprint" and mask.shape == (30, 20)
+
+
+# ---- statistics against analytic answers -------------------------------------------------------------------------
+def test_cramer_rao_matches_a_hand_computed_linear_model():
+    J = np.array([[1.0, 0.0], [0.0, 2.0], [1.0, 1.0]])
+    sigma = 0.5
+    # F = J^T J / sigma^2 = [[8, 4], [4, 20]]; F^-1 = [[20, -4], [-4, 8]] / 144
+    r = post.cramer_rao(J, sigma)
+    assert np.allclose(r["cov"], np.array([[20.0, -4.0], [-4.0, 8.0]]) / 144.0)
+    assert np.allclose(r["sd"], [math.sqrt(20 / 144), math.sqrt(8 / 144)])
+    assert np.allclose(r["width_90"], 2 * 1.6448536269514722 * r["sd"])
+    assert np.allclose(r["width_90_conditional"], 2 * 1.6448536269514722 / np.sqrt([8.0, 20.0]))
+    # the finite-difference Jacobian of the same linear map is J, and one-sided at a bound
+    f = lambda th: J @ th  # noqa: E731
+    assert np.allclose(post.fd_jacobian(f, np.array([1.0, 2.0]), np.array([0.1, 0.1])), J)
+    assert np.allclose(post.fd_jacobian(f, np.array([1.0, 2.0]), np.array([0.1, 0.1]), hi=[1.0, 2.0]), J)
+    assert np.all(post.cramer_rao(J, 0.0)["width_90"] == 0)
+    assert np.all(np.isinf(post.cramer_rao(np.array([[1.0, 0.0], [2.0, 0.0]]), 1.0)["sd"]))
+
+
+def test_posterior_of_a_linear_gaussian_toy_is_the_analytic_one():
+    A = np.array([[1.0, 0.2], [0.5, -0.3], [0.0, 0.8], [0.3, 0.3], [1.2, 0.1]])
+    lo, hi = [0.0, 0.0], [10.0, 10.0]
+    design = design_points({"a": (0, 10), "b": (0, 10)}, ["a", "b"], 24)
+    em = fit_emulator(design, design @ A.T, lo, hi)
+    sigma = 0.3
+    y = A @ np.array([4.0, 6.0]) + sigma * np.random.default_rng(1).standard_normal(5)
+    lp = post.log_posterior_fn([BlockLikelihood(em, y, sigma)], lo, hi)
+    grid = post.evaluate_grid(lp, lo, hi, 61)
+    s = post.sample(lp, lo, hi, 24, 1200, 300, seed=0, start_grid=grid)["samples"]
+    cov = sigma**2 * np.linalg.inv(A.T @ A)
+    mean = np.linalg.solve(A.T @ A, A.T @ y)
+    sd = np.sqrt(np.diag(cov))
+    assert np.all(np.abs(s.mean(axis=0) - mean) < 0.15 * sd + 0.02)
+    assert np.all(np.abs(s.std(axis=0) / sd - 1) < 0.15)
+    q05, q95 = np.quantile(s, [0.05, 0.95], axis=0)
+    assert np.allclose(q95 - q05, 2 * 1.6448536 * sd, rtol=0.15)
+
+
+def test_emulator_leave_one_out_error_is_reported_and_enters_the_likelihood():
+    design = design_points({"a": (0, 1)}, ["a"], 10)
+    Y = np.c_[np.sin(6 * design[:, 0]), np.cos(9 * design[:, 0])]
+    em = fit_emulator(design, Y, [0.0], [1.0])
+    assert em.loo_rmse > 0
+    _, var = em.predict_scores(np.array([[0.37]]))
+    assert np.all(var > 0)
+    # with exact data (noise 0) the likelihood still has a finite width: the emulator's variance
+    ll = BlockLikelihood(em, em.predict(np.array([[0.5]]))[0], 0.0)
+    vals = ll(np.linspace(0, 1, 101)[:, None])
+    assert np.all(np.isfinite(vals))
+
+
+def test_twin_summary_coverage_and_binomial_interval(tmp_path):
+    lo, hi = clopper_pearson(18, 20)
+    assert 0.68 < lo < 0.69 and 0.98 < hi < 0.99  # exact interval of 18 / 20
+    rows = [{"case": "c4", "trial": i, "data": "map", "noise_mm": 1.0, "param": "delta_deg", "truth": 28.0,
+             "estimate": 28.0 + (0.1 if i < 15 else 0.5), "q05": 27.8, "q95": 28.2, "width_90": 0.4,
+             "error": 0.1 if i < 15 else 0.5, "covered": int(i < 15), "crb_width_90": 0.2,
+             "crb_width_90_conditional": 0.1, "width_over_crb": 2.0, "identifiable": 1, "emulator_loo_rmse_mm": 0.1,
+             "posterior_wall_s": 1.0} for i in range(20)]
+    s = twin_summary(rows)[0]
+    assert s["coverage"] == 0.75 and s["within_bar"] == 0.75 and s["width_over_crb_median"] == 2.0
+    cols = list(rows[0])
+    (tmp_path / "twins.csv").write_text(",".join(cols) + "\n" + "".join(
+        ",".join(str(r[c]) for c in cols) + "\n" for r in rows))
+    text = write_report(tmp_path).read_text()
+    assert "| c4 | map | 1 | delta_deg | 20 |" in text and "0.75" in text
+    assert (tmp_path / "twins_summary.csv").is_file()
+
+
+def test_paper_areas_file_matches_the_paper_table():
+    from avalanche_pinn.calibration.titan2d import titan2d_areas
+
+    areas = titan2d_areas()
+    assert sorted(areas) == ["c1", "c2", "c3", "c4"]
+    table = ROOT.parent / "shared" / "paper" / "tables" / "metrics_2d.csv"
+    if not table.is_file():
+        pytest.skip("the paper's tables are not here")
+    import pandas as pd
+
+    df = pd.read_csv(table)
+    for _, r in df.iterrows():
+        assert areas[str(r["case"]).lower()] == pytest.approx(float(r["area_titan2d_final_m2"]))
+
+
+# ---- end to end on a coarse grid ---------------------------------------------------------------------------------
+def test_tiny_calibration_recovers_delta_and_flags_phi_not_identifiable(tmp_path):
+    """P1-P10 from a coarse C4 solve at delta = 26.5 deg: delta recovered inside its interval; phi from ten points
+    is not identifiable and the run says so."""
+    from avalanche_pinn.calibration.forward import solve_batch
+    from avalanche_pinn.calibration.run import calibrate, final_lines
+    from avalanche_pinn.reference.observations import sample_observations
+
+    cache = tmp_path / "cache"
+    base = ["case=c4", f"reference.cache_dir={cache}"] + COARSE
+    cfg0 = compose(base, config_name="calibrate")
+    truth = {"delta_deg": 26.5, "phi_deg": 24.0}
+    run = solve_batch(cfg0.case, cfg0.reference, [truth], workers=1)[0]
+
+    class _R:  # sample_observations reads x, y, t, h like a ReferenceResult
+        x, y, t, h = run.x, run.y, np.array([run.t]), run.h[None]
+
+    pts = cfg0.case.observation_points_m
+    obs = sample_observations(_R, [tuple(p) for p in pts])
+    _points_csv(tmp_path / "p.csv", zip(obs["x"], obs["y"], obs["t"], obs["h"]))
+    cfg = compose(base + [f"data.observations={tmp_path / 'p.csv'}", "calibrate.noise_mm=0.5"],
+                  config_name="calibrate")
+    rep = calibrate(cfg, tmp_path / "out", log=lambda m: None)
+    d = rep["parameters"]["delta_deg"]
+    assert d["interval_90"][0] <= truth["delta_deg"] <= d["interval_90"][1]
+    assert abs(d["estimate"] - truth["delta_deg"]) < 1.0 and d["identifiable"]
+    assert rep["identifiable"]["phi_deg"] is False
+    assert any("phi_deg" in ln and "NOT IDENTIFIABLE" in ln for ln in final_lines(rep, tmp_path / "out"))
+    saved = json.loads((tmp_path / "out" / "calibration.json").read_text())
+    assert saved["cost"]["solver_runs"] == 12 + 5 and saved["parameters"]["delta_deg"]["crb_width_90"] > 0
+    for f in ("misfit_profiles.png", "posterior_pairs.png", "fit_p.png"):
+        assert (tmp_path / "out" / "figures" / f).is_file()
+    assert (tmp_path / "out" / "posterior_samples.csv").is_file()
+    # a second run reuses every solve from the content-hash cache
+    rep2 = calibrate(cfg, tmp_path / "out2", log=lambda m: None)
+    assert rep2["cost"]["solver_runs_from_cache"] == rep2["cost"]["solver_runs"]
