@@ -1,36 +1,13 @@
 # @package _global_
-# The paper's 2D training settings are the defaults (Table training_2d): trainer=paper is 500,000 Adam epochs +
-# 1,000 L-BFGS steps, for a GPU. On a CPU use a preset, e.g. `python train.py experiment=c4_cpu`.
+# Maeno et al. (2013) cylinder collapse, case C2 (paper Table cases_2d): 1.0 kg released at rest on a 15 deg plane;
+# SI units. What the piles share is in case/base/pile2d.yaml.
 defaults:
-  - override /data: paper2d
-  - override /loss: paper2d
-  - override /optim: paper2d
-  - override /trainer: paper
-# Maeno et al. (2013) cylinder collapse, case C2 (paper Table cases_2d): 1.0 kg released at rest on a
-# 15 deg plane; SI units. Pile of radius R0 centred at the origin.
+  - base/pile2d
 case:
   name: c2
-  kind: pile2d            # pile2d | strip2d
-  nondimensional: false   # SI units
   zeta_deg: 15.0
-  delta_deg: 28.0
-  phi_deg: 24.0
-  g_m_s2: 9.81
   mass_kg: 1.0
-  rho_kg_m3: 1481.0
   H0_m: 0.085
-  R0_m: 0.05
-  x_min: -0.4
-  x_max: 0.8
-  y_min: -0.4
-  y_max: 0.4
   t_max: 0.7
   profile_times_s: [0.00, 0.18, 0.35, 0.70]
   contour_times_s: [0.20, 0.40, 0.70]
-  observations: null      # null: sample the paper's P1-P10 from the reference's final deposit; or a CSV path (x,y,t,h SI)
-  # P1-P10 (paper Table data_points_c4, cm -> m): five on the centreline y = 0, five on the cross-slope line x = 0
-  observation_points_m: [[-0.10, 0.0], [-0.05, 0.0], [0.05, 0.0], [0.10, 0.0], [0.25, 0.0], [0.0, -0.17], [0.0, -0.07], [0.0, -0.01], [0.0, 0.09], [0.0, 0.13]]
-model:
-  width: 64
-  depth: 5
-  h_transform: softplus
