@@ -10,13 +10,24 @@ from typing import Any, Callable
 import numpy as np
 
 
+def _umask() -> int:
+    """The process's umask (read by setting and restoring it: there is no getter)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic(path: str | os.PathLike, write: Callable[[str], None]) -> Path:
-    """Call write(tmp) on a temp file beside `path`, flush it to disk, then rename it over `path`."""
+    """Call write(tmp) on a temp file beside `path`, flush it to disk, then rename it over `path`.
+
+    The file gets the mode a plain open() would give it (0666 less the umask: 0644 under umask 022); mkstemp's
+    private 0600 would make results unreadable to the rest of a group sharing the project folder."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())
         write(tmp)
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())

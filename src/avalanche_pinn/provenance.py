@@ -1,6 +1,7 @@
-"""What a run was made with: package versions, git commit, machine."""
+"""What a run was made with: package versions, the git commit with a dirty flag and a hash of the diff, machine."""
 from __future__ import annotations
 
+import hashlib
 import platform
 import subprocess
 from importlib import metadata
@@ -9,15 +10,38 @@ from pathlib import Path
 import torch
 
 
-def _git_commit() -> str | None:
+def _git(root: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(["git", "-C", str(root), *args], capture_output=True, timeout=10)
+
+
+def git_state(root: Path | None = None) -> dict:
+    """The commit of the working directory's project and whether its tree differs from it: `git_dirty` (tracked
+    changes or untracked, not ignored files, e.g. a new case file) and `git_diff_sha256`, a hash of `git diff HEAD`
+    plus the untracked files' names and contents (equal hashes: the same uncommitted changes). Nulls outside git."""
+    from .reference.io import project_root
+
+    root = Path(root) if root is not None else project_root()
+    state: dict = {"git_commit": None, "git_dirty": None, "git_diff_sha256": None}
     try:
-        root = Path(__file__).resolve().parents[2]
-        out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=5)
-        return out.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "") if out.returncode == 0 else None
+        head = _git(root, "rev-parse", "HEAD")
+        if head.returncode != 0:
+            return state
+        commit = head.stdout.decode().strip()
+        diff = _git(root, "diff", "HEAD", "--binary").stdout
+        untracked = _git(root, "ls-files", "--others", "--exclude-standard", "-z").stdout.split(b"\0")
+        digest = hashlib.sha256(diff)
+        names = sorted(n for n in untracked if n)
+        for name in names:
+            digest.update(b"\0" + name + b"\0")
+            try:
+                digest.update((root / name.decode()).read_bytes())
+            except OSError:
+                pass
+        dirty = bool(diff.strip()) or bool(names)
+        state.update(git_commit=commit, git_dirty=dirty, git_diff_sha256=digest.hexdigest() if dirty else None)
     except (OSError, subprocess.SubprocessError):
-        return None
+        pass
+    return state
 
 
 def cpu_name() -> str:
@@ -44,4 +68,4 @@ def provenance() -> dict:
             packages[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
             packages[name] = None
-    return {"python": platform.python_version(), "packages": packages, "git_commit": _git_commit(), "machine": machine()}
+    return {"python": platform.python_version(), "packages": packages, **git_state(), "machine": machine()}

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..reference.observations import load_observations, sample_observations
+from ..reference.observations import check_points_in_domain, load_observations, sample_observations
 
 
 def profile_points(ref, scene, n_per_profile: int) -> list[tuple[float, float]]:
@@ -33,6 +33,7 @@ def build_observations(scene, ref, source: str | None, n_per_profile: int | None
         points = profile_points(ref, scene, n_per_profile) if n_per_profile else list(scene.observation_points)
         if not points:
             return np.empty((0, 4)), {"origin": "none"}
+        check_points_in_domain(points, scene)  # an outside point would copy the edge cell's depth
         obs = sample_observations(ref, points)
         origin = "synthetic: sampled from the platform's finite-volume reference (final deposit)"
     table = np.stack([obs["x"], obs["y"], obs["t"], obs["h"]], axis=1)

@@ -153,7 +153,7 @@ def clear_cache(ref_cfg: Any = None) -> int:
 
 def write_outputs(res: ReferenceResult, out_dir, scene=None) -> dict:
     """Write reference.npz, diagnostics.csv (and observations.csv for pile scenes) atomically into out_dir."""
-    from .observations import observations_csv_text, sample_observations
+    from .observations import check_points_in_domain, observations_csv_text, sample_observations
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -165,6 +165,7 @@ def write_outputs(res: ReferenceResult, out_dir, scene=None) -> dict:
     contents["diagnostics.csv"] = rio.csv_text(res.diagnostics, cols)
     obs_text = None
     if scene is not None and getattr(scene, "kind", None) == "pile2d" and scene.observation_points:
+        check_points_in_domain(scene.observation_points, scene)
         obs_text = observations_csv_text(sample_observations(res, scene.observation_points))
     rio.atomic_save_npz(out_dir / "reference.npz", **res.arrays())
     paths["reference.npz"] = out_dir / "reference.npz"

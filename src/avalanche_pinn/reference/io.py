@@ -32,22 +32,26 @@ def csv_text(columns: dict, order: Optional[list] = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def repo_root() -> Path:
-    here = Path(__file__).resolve()
-    root = here.parents[3]
-    if (root / "pyproject.toml").exists():
-        return root
-    return Path.cwd()
+def project_root(start: Optional[Path] = None) -> Path:
+    """The project a command runs in: the folder at or above the working directory holding conf/config.yaml (a
+    clone of this repository), else the working directory. Not the installed package's folder: two clones sharing
+    one environment must not write into each other's cache."""
+    here = Path(start or Path.cwd()).resolve()
+    for folder in (here, *here.parents):
+        if (folder / "conf" / "config.yaml").is_file():
+            return folder
+    return here
 
 
 def cache_dir(configured: Optional[str] = None) -> Path:
-    """The cache folder: the configured one, else $AVALANCHE_PINN_CACHE, else <repo>/.cache/reference."""
+    """The cache folder: reference.cache_dir when set, else $AVALANCHE_PINN_CACHE (a cache shared across projects),
+    else <project>/.cache/reference, <project> being the working directory's project (`project_root`)."""
     if configured:
         return Path(configured).expanduser()
     env = os.environ.get(CACHE_ENV)
     if env:
         return Path(env).expanduser()
-    return repo_root() / ".cache" / "reference"
+    return project_root() / ".cache" / "reference"
 
 
 def _canonical(obj: Any) -> Any:

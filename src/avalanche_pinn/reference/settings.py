@@ -14,6 +14,51 @@ RIEMANN = ("hll",)
 NOT_HASHED = ("cache", "cache_dir", "progress", "wet_box", "threads")
 
 
+def _number(key: str, value: Any) -> float:
+    """A finite float, or ValueError naming reference.<key> (float('abc') would not say which key)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            value = float(value) if not isinstance(value, (str, bytes)) else float("nan")
+        except (TypeError, ValueError):
+            value = float("nan")
+        if not math.isfinite(value):
+            raise ValueError(f"reference.{key} must be a finite number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"reference.{key} must be a finite number, got {value}")
+    return value
+
+
+def machine_memory_bytes() -> int:
+    """The memory this process may use: the physical memory, or the cgroup's limit when lower (a container)."""
+    import os
+
+    total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    for path in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = open(path).read().strip()
+        except OSError:
+            continue
+        if text.isdigit():
+            total = min(total, int(text))
+    return int(total)
+
+
+def check_size(what: str, n_bytes: float, hint: str) -> None:
+    """ValueError (one line, with the estimate) when `n_bytes` exceeds the machine's memory: refused before
+    allocating, not a MemoryError (or the OOM killer) minutes in."""
+    limit = machine_memory_bytes()
+    if n_bytes > limit:
+        raise ValueError(f"{what} needs about {n_bytes / 2**30:.3g} GiB, more than this machine's "
+                         f"{limit / 2**30:.3g} GiB of memory ({hint})")
+
+
+def grid_bytes(n_cells: int, n_snapshots: int, n_fields: int) -> float:
+    """Memory (bytes, float64) of a reference solve: n_fields stored snapshots of every cell plus ~30 working
+    arrays of the padded grid (states, fluxes, slopes, sources: solver2d allocates ~25)."""
+    return 8.0 * n_cells * (n_fields * n_snapshots + 30)
+
+
 @dataclass(frozen=True)
 class ReferenceSettings:
     dx: float = 0.005  # 2D cell size (m)
@@ -34,7 +79,7 @@ class ReferenceSettings:
     max_steps: int = 2_000_000
     threads: int = 1  # 2: the x and y flux sweeps run in two threads (helps only on idle cores)
     cache: bool = True
-    cache_dir: Optional[str] = None  # None: $AVALANCHE_PINN_CACHE or <repo>/.cache/reference
+    cache_dir: Optional[str] = None  # None: $AVALANCHE_PINN_CACHE or <working directory's project>/.cache/reference
     progress: bool = True
 
     @classmethod
@@ -56,10 +101,13 @@ class ReferenceSettings:
             values["snapshot_times"] = tuple(float(t) for t in values["snapshot_times"])
         for key in ("dx", "dx_1d", "cfl", "sign_dead_zone", "h_dry", "diag_dt"):
             if key in values and values[key] is not None:
-                values[key] = float(values[key])
+                values[key] = _number(key, values[key])
         for key in ("order", "n_snapshots", "supersample", "max_steps", "threads"):
             if key in values and values[key] is not None:
-                values[key] = int(values[key])
+                value = _number(key, values[key])
+                if not value.is_integer():
+                    raise ValueError(f"reference.{key} must be an integer, got {values[key]!r}")
+                values[key] = int(value)
         s = cls(**values)
         s.validate()
         return s

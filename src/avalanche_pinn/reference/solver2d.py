@@ -134,11 +134,17 @@ class Grid2D:
         return c + half * ((2.0 * j + 1.0 - self.ny) / self.ny)
 
     @classmethod
-    def for_scene(cls, scene, dx: float) -> "Grid2D":
+    def for_scene(cls, scene, dx: float, n_snapshots: int = 1) -> "Grid2D":
+        """The grid of cell size dx over the scene's domain; ValueError before any allocation when it is too coarse
+        or when its arrays (h, u, v at n_snapshots times plus the working arrays) exceed the machine's memory."""
+        from .settings import check_size, grid_bytes
+
         nx = max(1, int(round((scene.x_max - scene.x_min) / dx)))
         ny = max(1, int(round((scene.y_max - scene.y_min) / dx)))
         if nx < 5 or ny < 5:
             raise ValueError(f"reference.dx={dx} gives a {nx} x {ny} grid; need at least 5 cells per direction")
+        check_size(f"reference.dx={dx}: the {nx} x {ny} grid with {n_snapshots} snapshots",
+                   grid_bytes((nx + 4) * (ny + 4), n_snapshots, 3), "a larger reference.dx or fewer snapshots")
         return cls(scene.x_min, scene.x_max, scene.y_min, scene.y_max, nx, ny)
 
 
@@ -434,7 +440,7 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
     """Run the 2D solver from the scene's initial condition (or from h0/hu0/hv0 on the same grid)."""
     from .diagnostics import diagnostics_row
 
-    grid = Grid2D.for_scene(scene, s.dx)
+    grid = Grid2D.for_scene(scene, s.dx, n_snapshots=len(snapshot_times(scene, s)))
     ph = Physics2D.from_scene(scene, s)
     dx, dy = grid.dx, grid.dy
     nx, ny = grid.nx, grid.ny

@@ -15,7 +15,12 @@ from typing import Any, Optional
 
 import numpy as np
 
+from . import checks
+
 KINDS_2D = ("pile2d", "strip2d")
+# the numeric case.* keys of a 2D scene (validation.check_config_values refuses strings and non-finite values)
+NUMERIC_KEYS = ("zeta_deg", "delta_deg", "phi_deg", "g_m_s2", "rho_kg_m3", "H0_m", "R0_m", "half_width_m", "x_c_m",
+                "y_c_m", "x_min", "x_max", "y_min", "y_max", "t_max", "mass_kg")
 
 
 def _get(c: Any, key: str, default: Any = None) -> Any:
@@ -143,23 +148,24 @@ class Scene2D:
         """Raise ValueError (one line) when the scene is not a well-posed problem."""
         if self.kind not in KINDS_2D:
             raise ValueError(f"case.kind={self.kind!r} is not a 2D scene kind; expected one of {', '.join(KINDS_2D)}")
-        if not (self.H0 > 0 and math.isfinite(self.H0)):
-            raise ValueError(f"case.H0_m must be > 0, got {self.H0}")
-        if not (self.R0 > 0 and math.isfinite(self.R0)):
-            what = "R0_m" if self.kind == "pile2d" else "half_width_m"
-            raise ValueError(f"case.{what} must be > 0, got {self.R0}")
-        if not (self.t_max > 0 and math.isfinite(self.t_max)):
-            raise ValueError(f"case.t_max must be > 0, got {self.t_max}")
+        # one rule (scenes/checks.py): finite and > 0, so NaN and inf are refused too
+        checks.positive("H0_m", self.H0, "m")
+        checks.positive("R0_m" if self.kind == "pile2d" else "half_width_m", self.R0, "m")
+        checks.positive("t_max", self.t_max, "s")
+        checks.positive("g_m_s2", self.g, "m/s^2")
+        checks.positive("rho_kg_m3", self.rho, "kg/m^3")
+        if self.mass_kg is not None:
+            checks.positive("mass_kg", self.mass_kg, "kg")
+        for key in ("x_min", "x_max", "y_min", "y_max"):
+            checks.number(key, getattr(self, key))
+        checks.number("x_c_m", self.x_c)
+        checks.number("y_c_m", self.y_c)
         if not (self.x_max > self.x_min and self.y_max > self.y_min):
             raise ValueError(
                 f"empty domain: x in [{self.x_min}, {self.x_max}], y in [{self.y_min}, {self.y_max}]"
             )
-        if self.g <= 0:
-            raise ValueError(f"case.g_m_s2 must be > 0, got {self.g}")
-        if self.rho <= 0:
-            raise ValueError(f"case.rho_kg_m3 must be > 0, got {self.rho}")
         for label, ang in (("zeta_deg", self.zeta), ("delta_deg", self.delta), ("phi_deg", self.phi)):
-            if not (0.0 <= ang < math.pi / 2):
+            if not (math.isfinite(ang) and 0.0 <= ang < math.pi / 2):
                 raise ValueError(f"case.{label} must be in [0, 90) degrees, got {math.degrees(ang)}")
         if self.kind == "pile2d":
             inside = (
@@ -181,7 +187,7 @@ class Scene2D:
                 )
         for label, times in (("profile_times_s", self.profile_times), ("contour_times_s", self.contour_times)):
             for t in times:
-                if not (0.0 <= t <= self.t_max + 1e-12):
+                if not (math.isfinite(t) and 0.0 <= t <= self.t_max + 1e-12):
                     raise ValueError(f"case.{label} contains {t}, outside the window [0, {self.t_max}]")
 
     def params(self) -> dict:
@@ -213,40 +219,57 @@ def build_scene2d(case_cfg: Any) -> Scene2D:
     c = case_cfg
     kind = str(_get(c, "kind"))
     deg = math.radians
+
+    def num(key: str, default: Any = None) -> float:
+        value = _get(c, key, default)
+        if value is None:
+            raise ValueError(f"case.{key} is missing (a number is needed)")
+        return checks.number(key, value)
+
+    def times(key: str) -> tuple:
+        values = _get(c, key, None) or []
+        return tuple(checks.number(f"{key}[{i}]", t) for i, t in enumerate(values))
+
     if kind == "pile2d":
-        R0 = float(_get(c, "R0_m"))
-        x_c = float(_get(c, "x_c_m", 0.0))
-        y_c = float(_get(c, "y_c_m", 0.0))
+        R0 = num("R0_m")
+        x_c = num("x_c_m", 0.0)
+        y_c = num("y_c_m", 0.0)
     elif kind == "strip2d":
-        R0 = float(_get(c, "half_width_m"))
-        x_c = float(_get(c, "x_c_m"))
-        y_c = float(_get(c, "y_c_m", 0.0))
+        R0 = num("half_width_m")
+        x_c = num("x_c_m")
+        y_c = num("y_c_m", 0.0)
     else:
         raise ValueError(f"case.kind={kind!r} is not a 2D scene kind; expected one of {', '.join(KINDS_2D)}")
     pts = _get(c, "observation_points_m", None) or []
     obs = _get(c, "observations", None)
     mass = _get(c, "mass_kg", None)
+    points = []
+    for i, p in enumerate(pts):
+        if len(p) != 2:
+            raise ValueError(f"case.observation_points_m[{i}]={list(p)!r} must be a pair [x, y] in m")
+        points.append((checks.number(f"observation_points_m[{i}][0]", p[0]),
+                       checks.number(f"observation_points_m[{i}][1]", p[1])))
     scene = Scene2D(
         name=str(_get(c, "name")),
         kind=kind,
-        zeta=deg(float(_get(c, "zeta_deg"))),
-        delta=deg(float(_get(c, "delta_deg"))),
-        phi=deg(float(_get(c, "phi_deg"))),
-        g=float(_get(c, "g_m_s2", 9.81)),
-        rho=float(_get(c, "rho_kg_m3")),
-        H0=float(_get(c, "H0_m")),
+        zeta=deg(num("zeta_deg")),
+        delta=deg(num("delta_deg")),
+        phi=deg(num("phi_deg")),
+        g=num("g_m_s2", 9.81),
+        rho=num("rho_kg_m3"),
+        H0=num("H0_m"),
         R0=R0,
         x_c=x_c,
         y_c=y_c,
-        x_min=float(_get(c, "x_min")),
-        x_max=float(_get(c, "x_max")),
-        y_min=float(_get(c, "y_min")),
-        y_max=float(_get(c, "y_max")),
-        t_max=float(_get(c, "t_max")),
-        mass_kg=None if mass is None else float(mass),
-        profile_times=tuple(float(t) for t in (_get(c, "profile_times_s", None) or [])),
-        contour_times=tuple(float(t) for t in (_get(c, "contour_times_s", None) or [])),
-        observation_points=tuple((float(p[0]), float(p[1])) for p in pts),
+        x_min=num("x_min"),
+        x_max=num("x_max"),
+        y_min=num("y_min"),
+        y_max=num("y_max"),
+        t_max=num("t_max"),
+        mass_kg=None if mass is None else checks.number("mass_kg", mass),
+        profile_times=times("profile_times_s"),
+        contour_times=times("contour_times_s"),
+        observation_points=tuple(points),
         observations=None if obs is None else str(obs),
     )
     scene.validate()

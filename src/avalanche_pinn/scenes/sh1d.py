@@ -9,6 +9,10 @@ import numpy as np
 
 from ..physics import exact
 from ..physics.sh1d import Constants1D
+from . import checks
+
+# the numeric case.* keys of a 1D scene (validation.check_config_values refuses strings and non-finite values)
+NUMERIC_KEYS = ("zeta_deg", "delta_deg", "eps", "x_min", "x_max", "t_max")
 
 COUPLINGS = {
     # coupling: (network outputs, PDE residuals used, field taken from the exact solution)
@@ -40,15 +44,27 @@ class SimilarityScene1D:
 
     @classmethod
     def from_config(cls, c: Any) -> "SimilarityScene1D":
+        """The scene of a `case` node, validated (ValueError naming the key: see `checks`)."""
+        x_min, x_max = checks.number("x_min", c["x_min"]), checks.number("x_max", c["x_max"])
+        if not x_min < x_max:
+            raise ValueError(f"case.x_min={x_min} must be < case.x_max={x_max}")
+        zeta = checks.angle("zeta_deg", c["zeta_deg"], low_open=True)
+        delta = checks.angle("delta_deg", c["delta_deg"], low_open=True)
+        if not zeta > delta:
+            # the similarity solution's centre accelerates at sin(zeta) - tan(delta) cos(zeta) (down the slope only
+            # when zeta > delta); with delta >= zeta it would slide uphill or stand still, so the exact solution a
+            # run is verified against would be wrong physics
+            raise ValueError(f"case.delta_deg={math.degrees(delta):g} must be < case.zeta_deg={math.degrees(zeta):g}: "
+                             "the 1D similarity solution describes a pile sliding down the slope (zeta > delta)")
         return cls(
             name=str(c["name"]),
             coupling=str(c["coupling"]),
-            zeta=math.radians(float(c["zeta_deg"])),
-            delta=math.radians(float(c["delta_deg"])),
-            eps=float(c["eps"]),
-            x_min=float(c["x_min"]),
-            x_max=float(c["x_max"]),
-            t_max=float(c["t_max"]),
+            zeta=zeta,
+            delta=delta,
+            eps=checks.positive("eps", c["eps"]),
+            x_min=x_min,
+            x_max=x_max,
+            t_max=checks.positive("t_max", c["t_max"]),
             friction_direction=str(c.get("friction_direction", "downslope")),
             g_model=str(c.get("g_model", "exact")),
             prescribed_u=str(c.get("prescribed_u", "extended")),
