@@ -313,7 +313,7 @@ def test_volume_within_reach_counts_only_the_depth_inside_the_front_bound():
     expected = ((volumes - module.initial_volume) / module.initial_volume).square().mean()
     assert inside[0] < X.numel() == inside[1]  # the bound cuts at 0.05 s and covers the domain by 0.5 s
     torch.testing.assert_close(module.loss_terms(points)["volume"], expected.to(torch.float32), rtol=1e-5, atol=0)
-    module.volume_within_reach = False  # the whole film counts
+    module.formulation.volume_within_reach = False  # the whole film counts
     full = ((1e-3 * module.volume_cell_area * X.numel() - module.initial_volume) / module.initial_volume) ** 2
     assert float(module.loss_terms(points)["volume"]) == pytest.approx(full, rel=1e-5)
 
