@@ -73,10 +73,9 @@ def test_scene_constants_and_initial_condition():
 
 
 def test_strip_scene_is_a_ridge_uniform_in_y():
-    import yaml
+    from conftest import compose
 
-    c = yaml.safe_load((ROOT / "conf/case/pseudo2d_15.yaml").read_text())["case"]
-    scene = build_scene2d(c)
+    scene = build_scene2d(compose(["case=pseudo2d_15"]).case)
     assert scene.kind == "strip2d" and scene.x_c == 0.40 and scene.H0 == 0.085 and scene.t_max == 0.55
     x = np.linspace(scene.x_min, scene.x_max, 201)[:, None]
     y = np.linspace(scene.y_min, scene.y_max, 5)[None, :]
@@ -349,12 +348,14 @@ PAPER_TABLES = ROOT.parent / "shared" / "paper" / "tables"
 @pytest.mark.skipif(not (PAPER_TABLES / "cases_2d.csv").is_file(), reason="paper tables (../shared) not available")
 def test_case_configs_match_the_paper_table():
     import pandas as pd
-    import yaml
+    from omegaconf import OmegaConf
+
+    from conftest import compose
 
     table = pd.read_csv(PAPER_TABLES / "cases_2d.csv")
     pts = pd.read_csv(PAPER_TABLES / "data_points_c4.csv")
     for _, row in table.iterrows():
-        c = yaml.safe_load((ROOT / f"conf/case/{row['case'].lower()}.yaml").read_text())["case"]
+        c = OmegaConf.to_container(compose([f"case={row['case'].lower()}"]).case)
         assert c["mass_kg"] == row["mass_kg"] and c["zeta_deg"] == row["zeta_deg"] and c["H0_m"] == row["H0_m"]
         assert c["t_max"] == row["t_max_s"] and c["R0_m"] == row["R0_m"] and c["rho_kg_m3"] == row["rho_kg_m3"]
         assert c["phi_deg"] == row["phi_deg"] and c["delta_deg"] == row["delta_deg"]
@@ -368,12 +369,10 @@ def test_strip_matches_the_1d_solver():
     equations (eps = 1 and time in units of 1/sqrt(g): t' = t sqrt(g), u' = u / sqrt(g); local friction)."""
     from types import SimpleNamespace
 
-    import yaml
-
     from avalanche_pinn.reference.solver1d import solve_1d
+    from conftest import compose
 
-    c = yaml.safe_load((ROOT / "conf/case/pseudo2d_20.yaml").read_text())["case"]
-    scene = build_scene2d(c)
+    scene = build_scene2d(compose(["case=pseudo2d_20"]).case)
     r2 = solve_2d(scene, settings(dx=0.01, n_snapshots=2))
     assert np.all(r2.h == r2.h[:, :, :1])  # uniform in y to the last bit
     sg = math.sqrt(scene.g)

@@ -435,111 +435,94 @@ def snapshot_times(scene, s: ReferenceSettings) -> np.ndarray:
     return ts[keep]
 
 
-def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None, hv0=None,
-             log=None, diag_fn=None) -> Run2D:
-    """Run the 2D solver from the scene's initial condition (or from h0/hu0/hv0 on the same grid)."""
-    from .diagnostics import diagnostics_row
+class Stepper2D:
+    """The state of a 2D run (h, hu, hv with two ghost layers) and one SSP-RK2 step of it on the active box.
 
-    grid = Grid2D.for_scene(scene, s.dx, n_snapshots=len(snapshot_times(scene, s)))
-    ph = Physics2D.from_scene(scene, s)
-    dx, dy = grid.dx, grid.dy
-    nx, ny = grid.nx, grid.ny
+    `step(t_next)` advances by the CFL time step, never past t_next, and returns False instead when nothing moves
+    and nothing can start moving (the state is then final). A state that turns non-finite, or a step that runs past
+    its CFL limit, raises SolverBlowUp naming the time, the step and the cell (module docstring)."""
+
     G = 2  # ghost layers
-    H = np.zeros((nx + 2 * G, ny + 2 * G))
-    HU = np.zeros_like(H)
-    HV = np.zeros_like(H)
-    H[G:-G, G:-G] = cell_average_initial_depth(scene, grid, s.supersample) if h0 is None else h0
-    if hu0 is not None:
-        HU[G:-G, G:-G] = hu0
-    if hv0 is not None:
-        HV[G:-G, G:-G] = hv0
-    v0 = float(H.sum()) * dx * dy
+    MARGIN = 2  # cells around the active region that are computed too
 
-    t_snap = snapshot_times(scene, s)
-    n_t = len(t_snap)
-    out_h = np.zeros((n_t, nx, ny))
-    out_u = np.zeros_like(out_h)
-    out_v = np.zeros_like(out_h)
-    diag_times = np.arange(0.0, scene.t_max + 1e-12, s.diag_dt)
-    if diag_times[-1] < scene.t_max - 1e-12:
-        diag_times = np.append(diag_times, scene.t_max)
-    rows = []
-    xs, ys = grid.x, grid.y
+    def __init__(self, grid: Grid2D, ph: Physics2D, s: ReferenceSettings, h0: np.ndarray, hu0=None, hv0=None) -> None:
+        self.grid, self.ph, self.s = grid, ph, s
+        G = self.G
+        self.H = np.zeros((grid.nx + 2 * G, grid.ny + 2 * G))
+        self.HU = np.zeros_like(self.H)
+        self.HV = np.zeros_like(self.H)
+        self.H[G:-G, G:-G] = h0
+        if hu0 is not None:
+            self.HU[G:-G, G:-G] = hu0
+        if hv0 is not None:
+            self.HV[G:-G, G:-G] = hv0
+        self.t = 0.0
+        self.outflow = 0.0
+        self.steps = 0
+        self.cells_updated = 0
+        self.stationary = False  # nothing moves any more: every later state equals this one
+        self.courant_max = 0.0  # largest Courant number of a step on the state it started from (cfl; less if cut)
+        self.courant_post_max = 0.0  # ... on the state it produced
+        self.retried_steps = 0  # steps redone with a smaller dt (STEP_RETRIES)
+        self.t_prev, self.dt_prev, self.prev_box = 0.0, None, None
+        self.pool = None
+        h, hu, hv = self.interior()
+        if not (np.isfinite(h).all() and np.isfinite(hu).all() and np.isfinite(hv).all()):  # a non-finite start
+            self._blowup_non_finite(0, 0, h, hu, hv)
+        if s.threads > 1:
+            from concurrent.futures import ThreadPoolExecutor
 
-    def record_snapshot(k):
-        hi = H[G:-G, G:-G]
-        out_h[k] = hi
-        u, v = _velocities(hi, HU[G:-G, G:-G], HV[G:-G, G:-G], ph.h_dry)
-        out_u[k] = u
-        out_v[k] = v
+            self.pool = ThreadPoolExecutor(max_workers=1)  # the y sweep runs beside the x sweep (numpy releases the GIL)
 
-    t = 0.0
-    outflow = 0.0
-    steps = 0
-    cells_updated = 0
-    k_snap = 0
-    k_diag = 0
-    t_wall0 = _time.perf_counter()
-    last_print = t_wall0
-    stationary = False
-    margin = 2
-    pool = None
-    t_prev, dt_prev, prev_box = 0.0, None, None
-    courant_max = 0.0  # largest Courant number of a step on the state it started from (cfl; less if cut by an output)
-    courant_post_max = 0.0  # ... on the state it produced
-    retried_steps = 0  # steps redone with a smaller dt (STEP_RETRIES)
+    def interior(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Views of h, hu, hv without the ghost layers."""
+        G = self.G
+        return self.H[G:-G, G:-G], self.HU[G:-G, G:-G], self.HV[G:-G, G:-G]
 
-    def blowup_non_finite(i_off, j_off, h, hu, hv, rfield=None):
-        if pool is not None:
-            pool.shutdown(wait=False)
+    @property
+    def volume(self) -> float:
+        return float(self.H.sum()) * self.grid.dx * self.grid.dy
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.shutdown()
+            self.pool = None
+
+    def _blowup_non_finite(self, i_off, j_off, h, hu, hv, rfield=None):
+        if self.pool is not None:
+            self.pool.shutdown(wait=False)
         arrays = {"h": h, "hu": hu, "hv": hv}
         if rfield is not None:
             arrays["rate"] = rfield  # finite h, hu, hv but a non-finite wave speed: h < 0 (sqrt)
         name, (ii, jj), value = first_non_finite(arrays)
         i, j = i_off + ii, j_off + jj
-        raise SolverBlowUp("non-finite", t, steps, (i, j), (xs[i], ys[j]), name, value, t_start=t_prev,
+        raise SolverBlowUp("non-finite", self.t, self.steps, (i, j), (self.grid.x[i], self.grid.y[j]), name, value,
+                           t_start=self.t_prev,
                            detail=f"h = {h[ii, jj]:.4g} m, hu = {hu[ii, jj]:.4g} m^2/s, hv = {hv[ii, jj]:.4g} m^2/s")
 
-    def blowup_cfl(rfield, i_off, j_off, dt_used, t_start, why, step, before=False):
-        if pool is not None:
-            pool.shutdown(wait=False)
+    def _blowup_cfl(self, rfield, i_off, j_off, dt_used, t_start, why, step, before=False):
+        if self.pool is not None:
+            self.pool.shutdown(wait=False)
         ii, jj = np.unravel_index(int(np.argmax(rfield)), rfield.shape)
         i, j = i_off + int(ii), j_off + int(jj)
         r = float(rfield[ii, jj])
         detail = (f"{why}: dt = {dt_used:.4g} s, (|u|+c)/dx + (|v|+c)/dy = {r:.4g} 1/s there "
-                  f"(h = {H[G + i, G + j]:.4g} m)")
-        raise SolverBlowUp("cfl", t_start if before else t, step, (i, j), (xs[i], ys[j]), "rate", r,
-                           courant=r * dt_used, t_start=t_start, detail=detail)
+                  f"(h = {self.H[self.G + i, self.G + j]:.4g} m)")
+        raise SolverBlowUp("cfl", t_start if before else self.t, step, (i, j), (self.grid.x[i], self.grid.y[j]),
+                           "rate", r, courant=r * dt_used, t_start=t_start, detail=detail)
 
-    if not (np.isfinite(H).all() and np.isfinite(HU).all() and np.isfinite(HV).all()):  # a non-finite h0/hu0/hv0
-        blowup_non_finite(0, 0, H[G:-G, G:-G], HU[G:-G, G:-G], HV[G:-G, G:-G])
-    if s.threads > 1:
-        from concurrent.futures import ThreadPoolExecutor
-
-        pool = ThreadPoolExecutor(max_workers=1)  # the y sweep runs beside the x sweep (numpy releases the GIL)
-    while True:
-        # record everything due at the current time
-        while k_snap < n_t and t_snap[k_snap] <= t + 1e-12:
-            record_snapshot(k_snap)
-            k_snap += 1
-        while k_diag < len(diag_times) and diag_times[k_diag] <= t + 1e-12:
-            rows.append(diagnostics_row(t, H[G:-G, G:-G], HU[G:-G, G:-G], HV[G:-G, G:-G], xs, ys, dx, dy,
-                                        scene.wet_threshold, outflow, ph.h_dry))
-            k_diag += 1
-        if k_snap >= n_t and k_diag >= len(diag_times):
-            break
-        if stationary:
-            # the state no longer changes: fill what is left
-            t = min(t_snap[k_snap] if k_snap < n_t else np.inf, diag_times[k_diag] if k_diag < len(diag_times) else np.inf)
-            continue
-        if steps >= s.max_steps:
-            raise RuntimeError(f"reference solver exceeded max_steps={s.max_steps} at t={t:.4g} s")
-
-        Hi = H[G:-G, G:-G]
-        abox = active_bbox(H, HU, HV, G, margin, ph, dx, dy) if s.stopping == "clamp" else wet_bbox(Hi, margin)
+    def step(self, t_next: float) -> bool:
+        """One step towards t_next (the next output time); False if the state is stationary (no step taken)."""
+        s, ph, G = self.s, self.ph, self.G
+        H, HU, HV = self.H, self.HU, self.HV
+        dx, dy = self.grid.dx, self.grid.dy
+        nx, ny = self.grid.nx, self.grid.ny
+        t = self.t
+        Hi, HUi, HVi = self.interior()
+        abox = active_bbox(H, HU, HV, G, self.MARGIN, ph, dx, dy) if s.stopping == "clamp" else wet_bbox(Hi, self.MARGIN)
         if abox is None:  # nothing moves and nothing can start moving (or everything has left the domain)
-            stationary = True
-            continue
+            self.stationary = True
+            return False
         box = abox if s.wet_box else (0, nx, 0, ny)
         i0, i1, j0, j1 = box
         sl = (slice(i0, i1 + 2 * G), slice(j0, j1 + 2 * G))
@@ -554,34 +537,34 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         # the time step comes from the active box in both modes, so wet_box=false gives bit-identical results
         a0, a1, b0, b1 = abox
         rs = (slice(a0, a1), slice(b0, b1))
-        rfield = rate_field(Hi[rs], HU[G:-G, G:-G][rs], HV[G:-G, G:-G][rs], dx, dy, ph)
+        rfield = rate_field(Hi[rs], HUi[rs], HVi[rs], dx, dy, ph)
         rate = float(rfield.max()) if rfield.size else 0.0
         if not math.isfinite(rate):  # a non-finite state (e.g. a non-finite h0): name its first bad cell
-            blowup_non_finite(a0, b0, Hi[rs], HU[G:-G, G:-G][rs], HV[G:-G, G:-G][rs], rfield)
-        if dt_prev is not None:
+            self._blowup_non_finite(a0, b0, Hi[rs], HUi[rs], HVi[rs], rfield)
+        if self.dt_prev is not None:
             # the step just taken, on the state it produced, over the cells whose rate set its dt (the others were
             # at rest, held, and unchanged): speeds that grew faster than any physical acceleration
-            c0, c1, d0, d1 = max(a0, prev_box[0]), min(a1, prev_box[1]), max(b0, prev_box[2]), min(b1, prev_box[3])
+            prev = self.prev_box
+            c0, c1, d0, d1 = max(a0, prev[0]), min(a1, prev[1]), max(b0, prev[2]), min(b1, prev[3])
             if c0 < c1 and d0 < d1:
                 sub = rfield[c0 - a0:c1 - a0, d0 - b0:d1 - b0]
-                c_post = float(sub.max()) * dt_prev
-                courant_post_max = max(courant_post_max, c_post)
+                c_post = float(sub.max()) * self.dt_prev
+                self.courant_post_max = max(self.courant_post_max, c_post)
                 if c_post > BLOWUP_COURANT:
-                    blowup_cfl(sub, c0, d0, dt_prev, t_prev, "the speeds grew within the step (blow-up)", steps)
-        t_next = min(t_snap[k_snap] if k_snap < n_t else scene.t_max,
-                     diag_times[k_diag] if k_diag < len(diag_times) else scene.t_max)
+                    self._blowup_cfl(sub, c0, d0, self.dt_prev, self.t_prev,
+                                     "the speeds grew within the step (blow-up)", self.steps)
         dt = s.cfl / rate if rate > 0 else t_next - t
         if t + dt >= t_next - 1e-12 * max(1.0, t_next):
             dt = t_next - t
         if rate * dt > COURANT_LIMIT * (1.0 + 1e-12):  # a forced time step (cfl > 1: settings not validated)
-            blowup_cfl(rfield, a0, b0, dt, t, f"the time step exceeds the CFL limit {COURANT_LIMIT:g} "
-                       f"(reference.cfl={s.cfl:g})", steps + 1, before=True)
-        courant_max = max(courant_max, rate * dt)
+            self._blowup_cfl(rfield, a0, b0, dt, t, f"the time step exceeds the CFL limit {COURANT_LIMIT:g} "
+                             f"(reference.cfl={s.cfl:g})", self.steps + 1, before=True)
+        self.courant_max = max(self.courant_max, rate * dt)
 
         # the active box's cells within the step's box (the cells the post-step check looks at)
         check = (slice(a0 - i0, a1 - i0), slice(b0 - j0, b1 - j0))
         for attempt in range(STEP_RETRIES + 1):
-            h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter, pool)
+            h1, hu1, hv1, b1, _ = explicit_stage(h0b, hu0b, hv0b, dt, dx, dy, ph, s.order, s.limiter, self.pool)
             w_h = h0b.copy()
             w_hu = hu0b.copy()
             w_hv = hv0b.copy()
@@ -590,7 +573,7 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
             w_hv[G:-G, G:-G] = hv1
             for a in (w_h, w_hu, w_hv):
                 _fill_ghosts(a, *edges)
-            h2, hu2, hv2, b2, held2 = explicit_stage(w_h, w_hu, w_hv, dt, dx, dy, ph, s.order, s.limiter, pool)
+            h2, hu2, hv2, b2, held2 = explicit_stage(w_h, w_hu, w_hv, dt, dx, dy, ph, s.order, s.limiter, self.pool)
             hn = 0.5 * (h0b[G:-G, G:-G] + h2)
             hun = 0.5 * (hu0b[G:-G, G:-G] + hu2)
             hvn = 0.5 * (hv0b[G:-G, G:-G] + hv2)
@@ -602,14 +585,14 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
             hun = np.where(dry, 0.0, hun)
             hvn = np.where(dry, 0.0, hvn)
             if attempt == STEP_RETRIES:
-                break  # the check at the next step (or after the loop) reports it
+                break  # the check at the next step (or in finish()) reports it
             post = rate_field(hn[check], hun[check], hvn[check], dx, dy, ph)
             post_rate = float(post.max()) if post.size else 0.0
             # a non-finite state is not redone: it is reported below with its cell
             if not (math.isfinite(post_rate) and post_rate * dt > BLOWUP_COURANT):
                 break
             dt *= 0.25
-            retried_steps += 1
+            self.retried_steps += 1
         # a step from rest that changed nothing: then no later step changes anything either (at rest the mass
         # fluxes between resting cells are zero and the Coulomb hold compares two impulses that both scale with dt).
         # It happens when the yield test of active_bbox (centred slopes) calls a rim cell unheld that the scheme's
@@ -622,49 +605,108 @@ def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None
         H[inner] = hn
         HU[inner] = hun
         HV[inner] = hvn
-        outflow += 0.5 * dt * (b1 + b2)
-        t_prev, dt_prev, prev_box = t, dt, abox
-        t = t + dt if dt != t_next - t else t_next
-        steps += 1
-        cells_updated += (i1 - i0) * (j1 - j0)
+        self.outflow += 0.5 * dt * (b1 + b2)
+        self.t_prev, self.dt_prev, self.prev_box = t, dt, abox
+        self.t = t + dt if dt != t_next - t else t_next
+        self.steps += 1
+        self.cells_updated += (i1 - i0) * (j1 - j0)
         if unchanged:
-            stationary = True
+            self.stationary = True
         if not (np.isfinite(hn).all() and np.isfinite(hun).all() and np.isfinite(hvn).all()):
-            blowup_non_finite(i0, j0, hn, hun, hvn)
+            self._blowup_non_finite(i0, j0, hn, hun, hvn)
+        return True
+
+    def finish(self) -> None:
+        """The last step's check on the state it produced; releases the thread pool."""
+        self.close()
+        if self.dt_prev is None:
+            return
+        c0, c1, d0, d1 = self.prev_box
+        h, hu, hv = self.interior()
+        rfield = rate_field(h[c0:c1, d0:d1], hu[c0:c1, d0:d1], hv[c0:c1, d0:d1], self.grid.dx, self.grid.dy, self.ph)
+        c_post = float(rfield.max()) * self.dt_prev
+        self.courant_post_max = max(self.courant_post_max, c_post)
+        if not c_post <= BLOWUP_COURANT:
+            self._blowup_cfl(rfield, c0, d0, self.dt_prev, self.t_prev, "the speeds grew within the step (blow-up)",
+                             self.steps)
+
+
+def solve_2d(scene, s: ReferenceSettings, h0: np.ndarray | None = None, hu0=None, hv0=None,
+             log=None, diag_fn=None) -> Run2D:
+    """Run the 2D solver from the scene's initial condition (or from h0/hu0/hv0 on the same grid) to t_max,
+    recording the snapshots and the diagnostics rows on the way (the driver around Stepper2D)."""
+    from .diagnostics import diagnostics_row
+
+    grid = Grid2D.for_scene(scene, s.dx, n_snapshots=len(snapshot_times(scene, s)))
+    ph = Physics2D.from_scene(scene, s)
+    dx, dy = grid.dx, grid.dy
+    start = cell_average_initial_depth(scene, grid, s.supersample) if h0 is None else h0
+    stepper = Stepper2D(grid, ph, s, start, hu0, hv0)
+    v0 = stepper.volume
+
+    t_snap = snapshot_times(scene, s)
+    n_t = len(t_snap)
+    out_h = np.zeros((n_t, grid.nx, grid.ny))
+    out_u = np.zeros_like(out_h)
+    out_v = np.zeros_like(out_h)
+    diag_times = np.arange(0.0, scene.t_max + 1e-12, s.diag_dt)
+    if diag_times[-1] < scene.t_max - 1e-12:
+        diag_times = np.append(diag_times, scene.t_max)
+    rows = []
+    k_snap = 0
+    k_diag = 0
+    t_wall0 = _time.perf_counter()
+    last_print = t_wall0
+    t = 0.0  # the time of the state the outputs record (a stationary state's is advanced without stepping)
+    while True:
+        # record everything due at the current time
+        h, hu, hv = stepper.interior()
+        while k_snap < n_t and t_snap[k_snap] <= t + 1e-12:
+            out_h[k_snap] = h
+            out_u[k_snap], out_v[k_snap] = _velocities(h, hu, hv, ph.h_dry)
+            k_snap += 1
+        while k_diag < len(diag_times) and diag_times[k_diag] <= t + 1e-12:
+            rows.append(diagnostics_row(t, h, hu, hv, grid.x, grid.y, dx, dy, scene.wet_threshold, stepper.outflow,
+                                        ph.h_dry))
+            k_diag += 1
+        if k_snap >= n_t and k_diag >= len(diag_times):
+            break
+        if stepper.stationary:
+            # the state no longer changes: fill what is left
+            t = min(t_snap[k_snap] if k_snap < n_t else np.inf, diag_times[k_diag] if k_diag < len(diag_times) else np.inf)
+            continue
+        if stepper.steps >= s.max_steps:
+            stepper.close()
+            raise RuntimeError(f"reference solver exceeded max_steps={s.max_steps} at t={t:.4g} s")
+        t_next = min(t_snap[k_snap] if k_snap < n_t else scene.t_max,
+                     diag_times[k_diag] if k_diag < len(diag_times) else scene.t_max)
+        if stepper.step(t_next):
+            t = stepper.t
         if log is not None and s.progress:
             now = _time.perf_counter()
             if now - last_print > 2.0:
-                log(f"reference: t = {t:.4f} / {scene.t_max} s, step {steps}, box {i1 - i0}x{j1 - j0} cells")
+                log(f"reference: t = {t:.4f} / {scene.t_max} s, step {stepper.steps}")
                 last_print = now
 
-    if pool is not None:
-        pool.shutdown()
-    if dt_prev is not None:  # the last step, on the state it produced
-        c0, c1, d0, d1 = prev_box
-        rfield = rate_field(H[G:-G, G:-G][c0:c1, d0:d1], HU[G:-G, G:-G][c0:c1, d0:d1], HV[G:-G, G:-G][c0:c1, d0:d1],
-                            dx, dy, ph)
-        c_post = float(rfield.max()) * dt_prev
-        courant_post_max = max(courant_post_max, c_post)
-        if not c_post <= BLOWUP_COURANT:
-            blowup_cfl(rfield, c0, d0, dt_prev, t_prev, "the speeds grew within the step (blow-up)", steps)
+    stepper.finish()
     wall = _time.perf_counter() - t_wall0
-    v_end = float(H.sum()) * dx * dy
+    v_end = stepper.volume
     diag = {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
     stats = {
-        "steps": steps,
+        "steps": stepper.steps,
         "wall_time_s": wall,
-        "cells_updated": int(cells_updated),
+        "cells_updated": int(stepper.cells_updated),
         "volume_initial_m3": v0,
         "volume_final_m3": v_end,
-        "outflow_m3": outflow,
-        "volume_error_rel": (v_end + outflow - v0) / v0 if v0 > 0 else 0.0,
-        "stationary_at_end": bool(stationary),
-        "courant_max": float(courant_max),
-        "courant_post_max": float(courant_post_max),
-        "retried_steps": retried_steps,
+        "outflow_m3": stepper.outflow,
+        "volume_error_rel": (v_end + stepper.outflow - v0) / v0 if v0 > 0 else 0.0,
+        "stationary_at_end": bool(stepper.stationary),
+        "courant_max": float(stepper.courant_max),
+        "courant_post_max": float(stepper.courant_post_max),
+        "retried_steps": stepper.retried_steps,
         "t_reached": float(t),
-        "nx": nx,
-        "ny": ny,
+        "nx": grid.nx,
+        "ny": grid.ny,
         "dx": dx,
         "dy": dy,
     }
