@@ -2,6 +2,7 @@
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from omegaconf import OmegaConf
@@ -184,3 +185,32 @@ def test_keep_freed_memory_sets_glibcs_thresholds_where_there_is_glibc():
 
     glibc = sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
     assert keep_freed_memory() is glibc
+
+
+@pytest.mark.parametrize("group", ["model", "data", "loss", "optim", "trainer", "physics"])
+def test_group_files_state_only_known_keys_that_differ_from_the_schema(group):
+    """The dataclass is the one source of a group's defaults: a file of the group composes it (`defaults: [schema,
+    _self_]` or another file of the group) and states only keys of the schema whose value differs."""
+    import yaml
+
+    from avalanche_pinn.config import GROUP_SCHEMAS, schema_defaults
+
+    defaults = schema_defaults(GROUP_SCHEMAS[group])
+    files = sorted((Path(__file__).resolve().parents[1] / "conf" / group).glob("*.yaml"))
+    assert files
+    for path in files:
+        node = yaml.safe_load(path.read_text()) or {}
+        chain = node.pop("defaults", [])
+        assert chain and chain[-1] == "_self_" and (chain[0] == "schema" or (path.parent / f"{chain[0]}.yaml").exists())
+        for key, value in node.items():
+            assert key in defaults, f"{path.name}: {key} is not a {group} key"
+            assert value != defaults[key], f"{path.name}: {key}={value!r} is the schema's default already"
+
+
+def test_composed_groups_hold_exactly_the_schema_keys():
+    from avalanche_pinn.config import GROUP_SCHEMAS, schema_defaults
+
+    for experiment in ("sh1d_fast", "lagrangian_data", "data_free"):
+        cfg = compose([f"experiment={experiment}"])
+        for group, schema in GROUP_SCHEMAS.items():
+            assert set(cfg[group]) == set(schema_defaults(schema)), (experiment, group)

@@ -6,4 +6,3 @@ epochs: 3000
 lbfgs_steps: 200
 val_every: 500
 ckpt_every: 500
-log_every: 50

@@ -1,7 +1,8 @@
-"""Validation of a composed run config: every numeric key checked before any work starts.
+"""The run config's schema: each group's keys, their defaults and meaning, and their validation.
 
-Each group is mirrored by a dataclass whose __post_init__ checks types, ranges and relations. A bad value raises
-ConfigError with one line naming the key; train.py prints it and exits non-zero.
+Each group is a dataclass: its fields are the group's defaults (registered with Hydra, see GROUP_SCHEMAS) and its
+__post_init__ checks types, ranges and relations. A bad value raises ConfigError with one line naming the key;
+train.py prints it and exits non-zero. No torch here: validating a config is cheap.
 """
 from __future__ import annotations
 
@@ -33,20 +34,39 @@ def _number(section: str, name: str, value: Any, kind=float) -> None:
 
 @dataclass
 class ModelConfig:
+    """`model.*`: the network (paper section 3: fully connected tanh, Xavier-uniform weights, zero biases, inputs
+    scaled to [-1, 1]). conf/model/mlp.yaml sets width and depth; the rest default here."""
+
     width: int
-    depth: int
+    depth: int  # hidden layers
     activation: str = "tanh"
+    # output transform of h: none (1D, as in the paper) | softplus (2D, enforces h >= 0)
     h_transform: str = "none"
+    # 2D output scaling: none (the paper: outputs in SI units) | scene (h = H0 out_h, u, v = sqrt(g_z H0) out_u,v, so
+    # the network works with O(1) numbers and a dry h is reached at a moderate negative pre-activation)
     output_scaling: str = "none"
+    # the initial condition built into the output: h = (1 - tau) h0 + tau N_h, u = tau N_u, tau = 1 - exp(-t /
+    # hard_ic_time) (scene time units); the IC loss then disappears. false: the paper's soft IC loss
     hard_ic: bool = False
-    h_bias_init: float = 0.0
+    h_bias_init: float = 0.0  # initial bias of the h output (0: the paper's zero biases; negative: start dry)
     hard_ic_time: float = 0.05
+    # 2D piles with hard_ic (and the flow map): the cylinder's vertical wall smoothed over this width (m), h0 = H0 (1 +
+    # tanh((R0 - r) / w)) / 2; the sharp wall has zero gradient wherever autograd sees it, so the network would feel
+    # no pressure at the rim. 0: the sharp cylinder (strips ignore it: their parabola is continuous)
     hard_ic_edge_width: float = 0.0
+    # t_c > 0: the network sees T(t) = t_max log(1 + t / t_c) / log(1 + t_max / t_c) instead of t (scene time units),
+    # so a stiff early transient lasting a few t_c gets a fair share of the input range; 0: plain t (the paper)
     time_warp: float = 0.0
+    # last layer's weights: xavier (the paper) | zero (start from rest, u = v = 0 and a uniform h, whatever the seed)
     output_init: str = "xavier"
+    # eulerian: the network maps (x[, y], t) to (h, u[, v]) (the paper) | lagrangian (2D): it maps a column's label X
+    # and t to its position Phi(X, t) (models/formulations.py; goes with data.collocation_region=labels)
     frame: str = "eulerian"
-    rim_feature: bool = True
+    rim_feature: bool = True  # lagrangian piles: an input tanh((R0^2 - r^2) / (2 R0 w)) that resolves the rim
+    # lagrangian: h = h0 / max(J, floor), and (floor - J)_+ / floor penalised (a fold, J <= 0, has no meaning)
     jacobian_floor: float = 0.05
+    # lagrangian: t_r > 0 builds the release's pressure acceleration into the map, Phi += t^2 exp(-t / t_r) / 2
+    # (-g_z grad h0), so the stiff initial rim acceleration is exact and the network learns the departure; 0: off
     release_time: float = 0.0
 
     def __post_init__(self):
@@ -74,22 +94,36 @@ class ModelConfig:
 
 @dataclass
 class DataConfig:
+    """`data.*`: the point sets, kept on the training device and resampled there (conf/data/*.yaml set the counts)."""
+
     n_collocation: int
     n_ic: int
     n_bc: int
-    resample_every: int = 0
+    resample_every: int = 0  # new collocation points every this many steps (0: never, the paper's 1D setting)
+    # collocation times: uniform | beta (Beta(a, b) on [0, t_max]) | mixed (half uniform, half Beta) | log (uniform in
+    # log(1 + t / log_time_scale)) | log_mixed (half uniform, half log)
     time_distribution: str = "uniform"
-    log_time_scale: float = 0.01
+    log_time_scale: float = 0.01  # scene time units (time_distribution=log, log_mixed)
     beta_a: float = 1.0
     beta_b: float = 3.0
+    # sparse deposit data: a CSV (x, y, t, h in SI) or null for the case's points sampled from the reference
     observations: str | None = None
+    # minimum-data study: N points per profile (centreline + cross-slope, final deposit); null: the case's points
     obs_per_profile: int | None = None
+    # 2D: where collocation points go: domain (the paper: uniform over the ~99 % dry domain) | envelope (a share
+    # envelope_fraction inside the reference's wetted space-time region dilated by envelope_margin_m, the rest
+    # uniform) | kinematic (the same share inside a front-speed bound from the scene's parameters: no solution
+    # needed, data/envelope.py) | labels (model.frame=lagrangian: the initial mass's labels)
     collocation_region: str = "domain"
     envelope_fraction: float = 0.9
     envelope_margin_m: float = 0.02
-    ic_focus_fraction: float = 0.0
+    ic_focus_fraction: float = 0.0  # 2D: share of IC points in a box of +-2 R0 around the initial mass (0: uniform)
+    # the volume term's quadrature (loss.w_volume > 0): times per resample, midpoint grid nx x ny
     volume_times: int = 4
     volume_grid: tuple = (48, 32)
+    # residual-based adaptive resampling (RAD, Wu et al. 2023): at each resample draw residual_pool candidates per
+    # point and keep n_collocation with probability r^residual_k / mean + residual_c (r: the squared PDE residual as
+    # the loss weights it); 0: off
     residual_pool: int = 0
     residual_k: float = 1.0
     residual_c: float = 1.0
@@ -128,13 +162,23 @@ class DataConfig:
 
 @dataclass
 class LossConfig:
-    w_pde: float
-    w_ic: float
-    w_bc: float
-    w_data: float
-    w_volume: float = 0.0
+    """`loss.*`: the weight of each named loss term (paper: all 1; a term whose weight is 0, or that the scene lacks,
+    is never built) and the terms' settings."""
+
+    w_pde: float = 1.0
+    w_ic: float = 1.0
+    w_bc: float = 1.0
+    w_data: float = 0.0
+    w_volume: float = 0.0  # 2D global volume: mean over a few times of ((V(t) - V0) / V0)^2 (0: off, the paper)
+    # 2D: the volume term counts only the depth within the front-speed bound + 2 cm of the initial footprint
+    # (scenes/geometry.py), so a film beyond it cannot stand in for mass the pile has lost
     volume_within_reach: bool = False
+    # model.frame=lagrangian: each label's squared residual weighted (h0(X) / H0)^p, so columns count by their mass
+    # rather than by their area in label space (0: off); the smoothed rim's thin tail is 40 % of a pile's labels and
+    # 8 % of its mass
     mass_power: float = 0.0
+    # model.frame=lagrangian with w_data > 0: the depth at an observation point is the mapped labels' volume summed
+    # with a tent kernel of this half-width (in units of R0, a strip's half-width), the data term relative to H0
     data_kernel_width: float = 0.5
 
     def __post_init__(self):
@@ -147,14 +191,20 @@ class LossConfig:
 
 @dataclass
 class OptimConfig:
-    lr: float
+    """`optim.*`: Adam, then (trainer.lbfgs_steps > 0) L-BFGS with a strong-Wolfe line search."""
+
+    lr: float = 1e-3
+    # none | plateau (ReduceLROnPlateau on the total loss) | exponential (to lr * final_lr_factor at the Adam end)
     scheduler: str = "none"
     plateau_factor: float = 0.5
     plateau_patience: int = 5000
     final_lr_factor: float = 0.1
     lbfgs_lr: float = 1.0
     lbfgs_history: int = 50
+    # > 0: fresh collocation points every N L-BFGS steps (and its curvature history dropped), so a long L-BFGS stage
+    # does not overfit one point set; 0: the points Adam ended with, fixed (the paper)
     lbfgs_resample_every: int = 0
+    # exponential moving average of the weights over the Adam stage, scored in validation and adopted at its end (0: off)
     ema_decay: float = 0.0
 
     def __post_init__(self):
@@ -179,17 +229,22 @@ class OptimConfig:
 
 @dataclass
 class TrainerConfig:
+    """`trainer.*`: the budget and Lightning's Trainer settings. "epochs" = full-batch optimiser steps, as in the paper."""
+
     epochs: int
-    lbfgs_steps: int = 0
+    lbfgs_steps: int = 0  # L-BFGS steps after the Adam epochs, in the same run (0: Adam only, the paper's 1D setting)
+    # wall-clock limit, Lightning's DD:HH:MM:SS (null: none); a run stopped by it still evaluates and writes outputs
     max_time: str | None = None
     accelerator: str = "auto"
     devices: Any = 1
-    strategy: str = "auto"
+    strategy: str = "auto"  # auto | ddp (trainer=ddp)
     precision: Any = 32
-    val_every: int = 1000
-    ckpt_every: int = 1000
+    val_every: int = 1000  # steps between validations against the exact/reference solution (val/* in TensorBoard)
+    ckpt_every: int = 1000  # steps between checkpoints (last.ckpt is always written at the end)
     log_every: int = 50
     progress_bar: bool = True
+    # glibc (Linux): keep freed heap blocks for the next step instead of returning them to the OS (allocator.py; the
+    # arithmetic is unchanged). Once set it holds for the rest of the process
     keep_freed_memory: bool = True
 
     def __post_init__(self):
@@ -211,11 +266,21 @@ FRICTION_LAWS = ("regularized", "projection")
 
 @dataclass
 class PhysicsConfig:
-    derivatives: str
-    sign_smoothing: float
+    """`physics.*`: how residuals are computed (what they are lives in avalanche_pinn.physics)."""
+
+    # per_flux (the paper: reverse-mode grad of each composite flux) | jacobian (reverse grads of the fields, fluxes'
+    # derivatives by the chain rule) | forward (forward-mode tangents through the MLP: one backward in training)
+    derivatives: str = "forward"
+    sign_smoothing: float = 1e-3  # sgn(u) ~ u / sqrt(u^2 + w^2), where friction_direction = local
+    # 2D: u/|U| ~ u / sqrt(u^2 + v^2 + w^2) with w = velocity_smoothing (m/s); sgn(u_y), sgn(v_x) with width
+    # shear_smoothing (1/s)
     velocity_smoothing: float = 1e-3
     shear_smoothing: float = 1e-2
+    # torch.compile the PDE loss (forward only): faster steps after tens of seconds of compilation
+    # (results/derivatives/), worth it for long runs
     compile: bool = False
+    # 2D basal friction: regularized (u/|U| as above; a deposit at rest feels none, so it must creep to be held) |
+    # projection (Coulomb's law as the residual F - P_r(F + r U / w): exact rest allowed; physics/sh2d.py)
     friction_law: str = "regularized"
 
     def __post_init__(self):
@@ -269,6 +334,31 @@ class Case1DConfig:
 
 
 CASE_SCHEMAS = {"sh1d": Case1DConfig}
+
+# The config groups whose defaults the dataclasses above are: each is stored in Hydra's ConfigStore as `<group>/schema`
+# (src/hydra_plugins/avalanche_pinn_schemas registers them when Hydra starts), and every file of the group composes
+# it first (`defaults: [schema, _self_]`) and states only what differs.
+GROUP_SCHEMAS = {"model": ModelConfig, "data": DataConfig, "loss": LossConfig, "optim": OptimConfig,
+                 "trainer": TrainerConfig, "physics": PhysicsConfig}
+
+
+def schema_defaults(schema) -> dict:
+    """A dataclass's defaults as a plain config node; "???" (OmegaConf's missing value) where a file must set it."""
+    node = {}
+    for f in dataclasses.fields(schema):
+        value = f.default if f.default is not dataclasses.MISSING else "???"
+        node[f.name] = list(value) if isinstance(value, tuple) else value
+    return node
+
+
+def register_schemas() -> None:
+    """Store every group's defaults in Hydra's ConfigStore. The nodes are untyped: values are checked by validate(),
+    which names the key in one line, rather than by OmegaConf's type conversion at composition."""
+    from hydra.core.config_store import ConfigStore
+
+    store = ConfigStore.instance()
+    for group, schema in GROUP_SCHEMAS.items():
+        store.store(group=group, name="schema", node=schema_defaults(schema))
 
 
 def _build(schema, section: str, node: dict):
