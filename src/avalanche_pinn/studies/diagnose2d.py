@@ -357,10 +357,10 @@ def fixed_point(case: str, seeds: Sequence[int], settings: Sequence[str], fit_st
             # the preset's exponential decay (lr -> lr * final_lr_factor over its epochs), from its first step
             gamma = float(cfg.optim.final_lr_factor) ** (1.0 / int(cfg.trainer.epochs))
             sched = torch.optim.lr_scheduler.ExponentialLR(opt, gamma)
-            gradients += [{"seed": seed, "setting": setting, **row} for row in term_gradients(module, points)]
             started = time.perf_counter()
             t_from = POINTS_FROM.get(setting)
             points = late_points(dm.points, t_from) if t_from is not None else dm.points
+            gradients += [{"seed": seed, "setting": setting, **row} for row in term_gradients(module, points)]
             for step in range(steps + 1):
                 if dm.maybe_resample(step) and t_from is not None:
                     points = late_points(dm.points, t_from)
