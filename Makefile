@@ -10,7 +10,7 @@ TRAIN_ARGS ?= experiment=sh1d_fast
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: install train test test-slow stress stress-report bench reference clean
+.PHONY: install train test test-slow stress stress-report bench report reference clean
 
 install: $(STAMP)
 
@@ -34,12 +34,17 @@ test-slow: install
 stress: install
 	$(PY) -m pytest tests/stress -m "stress" -q $(ARGS)
 
-# the reference solver under stress at meaningful sizes: benchmarks/results/reference_stress.csv + docs/stress.md
+# the reference solver under stress at meaningful sizes: results/stress/reference_stress.csv (then `make report`)
 stress-report: install
 	$(PY) -m benchmarks.reference_stress $(ARGS)
 
 bench: install
 	$(PY) -m benchmarks.run $(ARGS)
+
+# every results/<study>/report.md from its manifest.json and committed CSVs (no training); the calibration study's
+# own report module too, where it exists
+report: install
+	$(PY) -m avalanche_pinn.studies.report $(ARGS)
 
 reference: install
 	$(PY) reference.py $(ARGS)

@@ -2,7 +2,7 @@
 
 Runs `python train.py <experiment> trainer.epochs=E trainer.lbfgs_steps=0` in subprocesses, alternating off / on
 for --rounds rounds (one job at a time: run it on an otherwise idle machine), and checks that both settings end
-at the same loss (the setting must not change the arithmetic). Writes benchmarks/results/allocator.csv.
+at the same loss (the setting must not change the arithmetic). Writes results/allocator/allocator.csv (recorded in its manifest).
 Usage: python -m benchmarks.allocator [--experiment data_free] [--epochs 150] [--rounds 2] [--threads 1]
 """
 from __future__ import annotations
@@ -12,7 +12,8 @@ import os
 
 import pandas as pd
 
-from benchmarks.run import RESULTS, RUNS, machine_label, train_job
+from benchmarks.run import RUNS, machine_label, train_job
+from benchmarks.study import invocation, record, study_dir
 
 
 def job(experiment: str, epochs: int, keep: bool, threads: int) -> dict:
@@ -49,12 +50,14 @@ def main() -> None:
     frame["experiment"], frame["epochs"] = args.experiment, args.epochs
     frame["machine"] = machine_label(False).rsplit(",", 1)[0] + f", {args.threads} threads"
     frame["load_avg_1min_at_end"] = os.getloadavg()[0]
-    frame.to_csv(RESULTS / "allocator.csv", index=False)
+    out = study_dir("allocator") / "allocator.csv"
+    frame.to_csv(out, index=False)
+    record(out, "Off and on, two rounds", invocation("benchmarks.allocator"), frame["machine"].iloc[0])
     mean = frame.groupby("keep_freed_memory")[["train_time_s", "kernel_cpu_s", "peak_rss_mb"]].mean()
     print(mean.round(2).to_string())
     print(f"speed-up (train time, off / on): {mean.train_time_s[False] / mean.train_time_s[True]:.2f}x; "
           f"final loss identical across all runs: {same} ({dict(losses)})")
-    print(f"wrote {RESULTS / 'allocator.csv'}")
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """Training-step time of each derivative strategy (per_flux | jacobian | forward), same device, same run.
 
 One step = residuals at N collocation points + mean-square loss + backward. Writes
-benchmarks/results/derivatives.csv. Usage: python -m benchmarks.derivatives [--points-1d 20000] [--points-2d 10000]
+results/derivatives/derivatives.csv (and its manifest). Usage: python -m benchmarks.derivatives [--points-1d 20000] [--points-2d 10000]
 """
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from avalanche_pinn.physics.sh2d import Constants2D
 from avalanche_pinn.provenance import machine
 from avalanche_pinn.scenes.sh1d import SimilarityScene1D
 
-RESULTS = Path(__file__).resolve().parent / "results"
+from benchmarks.study import invocation, record, study_dir  # noqa: E402
 
 
 def scene_1d() -> SimilarityScene1D:
@@ -205,10 +205,11 @@ def main() -> None:
 
 
 def write(frame: pd.DataFrame, stem: str, shown: pd.DataFrame | None = None) -> None:
-    """benchmarks/results/<stem>.csv, and the table on stdout."""
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    out = RESULTS / f"{stem}.csv"
+    """results/derivatives/<stem>.csv (recorded in its manifest), and the table on stdout."""
+    out = study_dir("derivatives") / f"{stem}.csv"
     frame.to_csv(out, index=False)
+    info = machine()
+    record(out, stem, invocation("benchmarks.derivatives"), f"{info['cpu']}, {info['torch_threads']} torch threads")
     print((frame if shown is None else shown).to_string(index=False))
     print(f"wrote {out}")
 

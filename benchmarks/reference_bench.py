@@ -4,7 +4,7 @@
     python -m benchmarks.reference_bench --what speed    # speed | convergence | areas (comma-separated)
     python -m benchmarks.reference_bench --quick         # coarse grids only (a smoke test, ~30 s)
 
-Writes benchmarks/results/reference_{speed,convergence,areas}.csv (atomically). Every run is a fresh subprocess,
+Writes results/reference/reference_{speed,convergence,areas}.csv (atomically). Every run is a fresh subprocess,
 so its peak memory (max RSS) is its own; the machine's load average is recorded beside each timing, because the
 numbers are only comparable on an otherwise idle machine.
 """
@@ -22,7 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT / "src") not in sys.path:
     sys.path.insert(0, str(ROOT / "src"))
 
-RESULTS = ROOT / "benchmarks" / "results"
+from benchmarks.study import RESULTS, invocation, record, study_dir  # noqa: E402
 TITAN2D_AREA_M2 = {"c1": 0.0965, "c2": 0.1061, "c3": 0.1538, "c4": 0.1579}  # paper, metrics_2d.csv
 
 
@@ -101,8 +101,9 @@ def _write_csv(name: str, rows: list[dict]) -> Path:
     for r in rows:
         keys += [k for k in r if k not in keys and k != "save"]
     lines = [",".join(keys)] + [",".join(str(r.get(k, "")) for k in keys) for r in rows]
-    path = RESULTS / name
+    path = study_dir("reference") / name
     atomic_write_text(path, "\n".join(lines) + "\n")
+    record(path, name, invocation("benchmarks.reference_bench"))
     return path
 
 
@@ -206,7 +207,7 @@ def main(argv=None) -> int:
             print(f"error: unknown benchmark {what!r}; expected {', '.join(jobs)}", file=sys.stderr)
             return 2
         jobs[what](a.quick)
-    print(f"results in {RESULTS}")
+    print(f"results in {RESULTS / 'reference'}")
     return 0
 
 

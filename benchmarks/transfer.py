@@ -3,7 +3,7 @@ scratch ends with, from the two runs' own histories.
 
     python train.py experiment=c4_cpu case=c2 hydra.run.dir=<scratch>
     python train.py experiment=c4_cpu case=c2 init_from=<c4 run>/checkpoints/last.ckpt hydra.run.dir=<transfer>
-    python -m benchmarks.transfer <scratch> <transfer>      # -> benchmarks/results/transfer_c4_c2.csv
+    python -m benchmarks.transfer <scratch> <transfer>      # -> results/transfer/transfer_c4_c2.csv
 
 "Time to the same loss": the first logged step at which the transferred run's total loss is at or below the
 scratch run's final Adam-stage loss, converted to training time by interpolating the validation history's clock
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-RESULTS = Path(__file__).resolve().parent / "results"
+from benchmarks.study import invocation, record, study_dir  # noqa: E402
 
 
 def clock(run: Path):
@@ -65,8 +65,9 @@ def main() -> None:
     parser.add_argument("transfer", type=Path)
     args = parser.parse_args()
     row = compare(args.scratch, args.transfer)
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    pd.DataFrame([row]).to_csv(RESULTS / "transfer_c4_c2.csv", index=False)
+    out = study_dir("transfer") / "transfer_c4_c2.csv"
+    pd.DataFrame([row]).to_csv(out, index=False)
+    record(out, "Transferred against scratch", invocation("benchmarks.transfer"))
     for k, v in row.items():
         print(f"{k:36s} {v}")
 

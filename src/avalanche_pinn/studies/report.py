@@ -12,8 +12,8 @@ Table kinds in a manifest (avalanche_pinn.studies.manifest):
 - `paper`: a reproduction table: each row a paper value beside ours, looked up in another study's CSV (`source`,
   `query`, `column`, `stat`: value | mean) with the command that made it; a row without a source is "not yet run".
 A column spec is a name or {"col", "header", "scale", "fmt"} (value x scale, formatted with fmt, e.g. ".1f").
-Results of the calibration study (results/calibration/) are made by avalanche_pinn.calibration.report when that
-module exists; it is called last and skipped when absent.
+The calibration study's folder (results/calibration/) is reported by `python -m avalanche_pinn.calibration.report
+DIR`, called last; skipped when the folder or the module is absent.
 """
 from __future__ import annotations
 
@@ -182,8 +182,9 @@ def render(study_dir: Path, results: Path) -> str:
     if study_level:
         out += [study_level, ""]
     for table in data.get("tables", []):
-        frame = pd.read_csv(study_dir / table["csv"])
         kind = table.get("kind", "rows")
+        # the paper's values as printed (69.0, 4.3e-2), not as floats
+        frame = pd.read_csv(study_dir / table["csv"], dtype={"paper": str} if kind == "paper" else None)
         out += [f"## {table.get('title', table['csv'])}", ""]
         provenance = _provenance({k: table[k] for k in manifest_io.PROVENANCE if k in table}, {})
         out += [f"From [{table['csv']}]({table['csv']})" + (f" · {provenance}" if provenance else "") + ".", ""]
@@ -240,10 +241,13 @@ def main(argv: list[str] | None = None) -> int:
     for study, module in OWN_REPORTERS.items():
         if args.check:
             continue
-        if importlib.util.find_spec(module.rsplit(".", 1)[0]) is None or importlib.util.find_spec(module) is None:
-            print(f"skipped results/{study}/: {module} is not installed")
+        if not (results / study).is_dir():
+            print(f"skipped {results / study}/: no such folder")
             continue
-        done = subprocess.run([sys.executable, "-m", module], check=False)
+        if importlib.util.find_spec(module.rsplit(".", 1)[0]) is None or importlib.util.find_spec(module) is None:
+            print(f"skipped {results / study}/: {module} is not installed")
+            continue
+        done = subprocess.run([sys.executable, "-m", module, str(results / study)], check=False)
         if done.returncode != 0:
             return done.returncode
     return 0
