@@ -113,3 +113,27 @@ def test_bad_input_exits_2_before_work(tmp_path, capsys):
     assert not out.exists()
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 5 and all(line.startswith("error: ") for line in err)
+
+
+def test_creep_landscape_of_a_held_slope():
+    # a held slope creeping at speed s along its driving force F: the projection residual is 0 at s = 0, and for
+    # s >> w_U both laws tend to the sliding residual |r - |F|| per unit mass, whatever s (a flat landscape)
+    from types import SimpleNamespace
+
+    from avalanche_pinn.reference.api import ReferenceResult
+
+    t, x, y = grid()
+    tt, xx, yy = np.meshgrid(t, x, y, indexing="ij")
+    h = 0.02 + 0.1 * xx
+    ref = ReferenceResult(x=x, y=y, t=t, h=h, u=0 * h, v=0 * h)
+    scene = SimpleNamespace(H0=0.2, g_x=G * math.sin(ZETA), g_y=0.0, g_z=G * math.cos(ZETA), delta=DELTA, phi=PHI)
+    rows = pd.DataFrame(d.creep_rows(ref, scene, {"velocity_smoothing": 1e-3, "shear_smoothing": 1e-2}, 0.4))
+    rows = rows[rows.velocity_smoothing == 1e-3].set_index(["friction_law", "creep_speed_m_s"])
+    c = constants("regularized")
+    driving = (c.g_x - c.g_z * 0.1) / G
+    sliding = (c.g_z * c.tan_delta - (c.g_x - c.g_z * 0.1)) / G
+    assert rows.loc[("projection", 0.0), "rms_momentum_g"] == pytest.approx(0.0, abs=1e-12)
+    assert rows.loc[("regularized", 0.0), "rms_momentum_g"] == pytest.approx(driving, rel=1e-9)
+    for law in ("regularized", "projection"):
+        assert rows.loc[(law, 0.3), "rms_momentum_g"] == pytest.approx(sliding, rel=1e-4)
+        assert rows.loc[(law, 0.03), "rms_momentum_g"] == pytest.approx(sliding, rel=1e-3)

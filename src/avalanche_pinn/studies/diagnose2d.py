@@ -201,8 +201,41 @@ def network_fields(net, x: np.ndarray, y: np.ndarray, t: np.ndarray, chunk: int 
     return sh2d.Fields2D(**{k: torch.cat(v).reshape(shape) for k, v in parts.items()})
 
 
-def yardstick(case: str, run_dir: Path | None, out: Path) -> pd.DataFrame:
-    """residuals.csv: the reference by central differences; with a run, the network by its exact derivatives and by
+CREEP_SPEEDS = (0.0, 1e-4, 3e-4, 1e-3, 3e-3, 0.01, 0.03, 0.1, 0.3)  # m/s
+
+
+def creep_rows(ref, scene, physics_cfg, time_: float = 0.95) -> list[dict]:
+    """The residual's landscape along a creep of the reference's resting deposit: at the snapshot nearest `time_`,
+    every wet cell at rest is given the speed s along its driving force F = g h - g_z h grad h (uniform in time and
+    space: no acceleration, no advection), and the momentum residual per unit mass is scored for each friction law and
+    velocity_smoothing w_U (the preset's and 10x): how much a lower speed lowers the loss, and so what pulls a creeping
+    deposit to rest."""
+    k = ref.snapshot(time_)
+    f = grid_fields(ref.h, ref.u, ref.v, ref.t, ref.x, ref.y)
+    h, h_x, h_y = f.h[k], f.h_x[k], f.h_y[k]
+    rest = (ref.h[k] > WET_FRACTION * scene.H0) & (np.hypot(ref.u[k], ref.v[k]) < REST_SPEED)
+    w_u = float(physics_cfg["velocity_smoothing"])
+    rows = []
+    zero = torch.zeros_like(h)
+    for law in ("regularized", "projection"):
+        for smoothing in (w_u, 10 * w_u):
+            c = sh2d.Constants2D.from_scene(scene, smoothing, float(physics_cfg["shear_smoothing"]), law)
+            force_x, force_y = c.g_x * h - c.g_z * h * h_x, c.g_y * h - c.g_z * h * h_y
+            norm = torch.sqrt(force_x**2 + force_y**2).clamp_min(1e-30)
+            for speed in CREEP_SPEEDS:
+                u, v = speed * force_x / norm, speed * force_y / norm
+                moved = sh2d.Fields2D(h, u, v, h_x, h_y, zero, zero, zero, zero, zero, zero, zero)
+                res = per_unit_mass(moved, c, "eulerian")
+                momentum = np.sqrt(res["x"] ** 2 + res["y"] ** 2)
+                rows.append({"t": round(float(ref.t[k]), 6), "friction_law": law, "velocity_smoothing": smoothing,
+                             "creep_speed_m_s": speed, "cells": int(rest.sum()),
+                             "rms_momentum_g": weighted_rms(momentum, h.numpy(), rest),
+                             "max_momentum_g": float(momentum[rest].max())})
+    return rows
+
+
+def yardstick(case: str, run_dir: Path | None, out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """residuals.csv (and creep.csv, creep_rows): the reference by central differences; with a run, the network by its exact derivatives and by
     the same central differences on the reference's grid and dense snapshot times."""
     scene, ref = dense_reference(case)
     cfg = compose([PRESET, f"case={case}"])
@@ -226,7 +259,9 @@ def yardstick(case: str, run_dir: Path | None, out: Path) -> pd.DataFrame:
         rows += residual_rows(label, "central_differences", f_fd, ref.t, ref.h, speed_ref, constants, scene.H0, at)
     frame = pd.DataFrame(rows)
     frame.insert(0, "case", case)
-    return frame
+    creep = pd.DataFrame(creep_rows(ref, scene, cfg.physics))
+    creep.insert(0, "case", case)
+    return frame, creep
 
 
 # ------------------------------------------------------------------------------------------------------ fixed point
@@ -573,8 +608,9 @@ def main(argv: list[str] | None = None) -> int:
 
     command = "python -m avalanche_pinn.studies.diagnose2d " + " ".join(argv if argv is not None else sys.argv[1:])
     if args.command == "yardstick":
-        frame = yardstick(args.case, Path(args.run) if args.run else None, out)
+        frame, creep = yardstick(args.case, Path(args.run) if args.run else None, out)
         io.write_csv(out / "residuals.csv", frame)
+        io.write_csv(out / "creep.csv", creep)
         record_provenance(out, "yardstick", command, [])
     elif args.command == "fixed-point":
         records, fits, gradients = fixed_point(args.case, args.seeds, args.settings, args.fit_steps, args.fit_batch,
