@@ -225,7 +225,9 @@ def creep_rows(ref, scene, physics_cfg, time_: float = 0.95) -> list[dict]:
             for speed in CREEP_SPEEDS:
                 u, v = speed * force_x / norm, speed * force_y / norm
                 moved = sh2d.Fields2D(h, u, v, h_x, h_y, zero, zero, zero, zero, zero, zero, zero)
-                res = per_unit_mass(moved, c, "eulerian")
+                # per unit mass along the path (Du/Dt = 0 here); the conservative form would add the creep's own
+                # momentum flux h_x u^2 / h, which a steady creep balances by its mass flux
+                res = per_unit_mass(moved, c, "flow_map")
                 momentum = np.sqrt(res["x"] ** 2 + res["y"] ** 2)
                 rows.append({"t": round(float(ref.t[k]), 6), "friction_law": law, "velocity_smoothing": smoothing,
                              "creep_speed_m_s": speed, "cells": int(rest.sum()),
