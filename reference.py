@@ -32,41 +32,82 @@ def _scene(case_cfg):
 
 def run(cfg: DictConfig, out_dir: Path) -> dict:
     from avalanche_pinn.reference import ReferenceSettings, load_observations, load_or_compute, write_outputs
+    from avalanche_pinn.reference.observations import check_points_in_domain
+    from avalanche_pinn.validation import check_config_values
 
+    check_config_values(cfg, reference_only=True)  # strings, NaN / inf, memory estimate: one line naming the key
     settings = ReferenceSettings.from_config(cfg.reference)
     scene = _scene(cfg.case)
     if getattr(scene, "dimension", 2) == 2:
-        from avalanche_pinn.reference.solver2d import Grid2D
+        from avalanche_pinn.reference.solver2d import Grid2D, snapshot_times
 
-        Grid2D.for_scene(scene, settings.dx)  # validates the grid before any work
+        # validates the grid (and its memory) before any work
+        Grid2D.for_scene(scene, settings.dx, n_snapshots=len(snapshot_times(scene, settings)))
+        if getattr(scene, "kind", None) == "pile2d" and scene.observation_points:
+            check_points_in_domain(scene.observation_points, scene)
     user_obs = cfg.case.get("observations")
     if user_obs:
         load_observations(user_obs, scene)  # validated up front: a bad file fails before the solve
-    res = load_or_compute(scene, settings, log=lambda m: print(m, file=sys.stderr, flush=True))
-    paths = write_outputs(res, out_dir, scene)
+    from avalanche_pinn.io import RunLock
+
+    with RunLock(out_dir):
+        res = load_or_compute(scene, settings, log=lambda m: print(m, file=sys.stderr, flush=True))
+        paths = write_outputs(res, out_dir, scene)
     m = res.meta
     src = "cache" if m.get("from_cache") else f"computed in {m.get('wall_time_s', float('nan')):.2f} s"
-    print(f"reference {cfg.case.name}: {src} ({m.get('hash')}); wrote {', '.join(p.name for p in paths.values())} "
-          f"in {out_dir}")
+    print(f"reference folder: {out_dir}")
+    print(f"  reference {cfg.case.name}: {src} ({m.get('hash')}); wrote {', '.join(p.name for p in paths.values())}")
     if "wetted_area" in res.diagnostics:
         d = res.diagnostics
-        print(f"  final: wetted area (h > H0/50) {d['wetted_area'][-1]:.4f} m^2, volume {d['volume'][-1]:.6g} m^3, "
-              f"outflow {d['outflow'][-1]:.3g} m^3, relative volume error {m.get('volume_error_rel', 0.0):.1e}")
+        print(f"  final: wetted area (h > H0/50) {d['wetted_area'][-1]:.4f} m^2{_paper_area(cfg.case.name)}, volume "
+              f"{d['volume'][-1]:.6g} m^3, outflow {d['outflow'][-1]:.3g} m^3, relative volume error "
+              f"{m.get('volume_error_rel', 0.0):.1e}")
     return paths
+
+
+# the paper's TITAN2D final wetted areas (Table 3), beside this reference's
+PAPER_REFERENCE_AREA_M2 = {"c1": 0.0965, "c2": 0.1061, "c3": 0.1538, "c4": 0.1579}
+
+
+def _paper_area(case: str) -> str:
+    area = PAPER_REFERENCE_AREA_M2.get(str(case))
+    return f" (the paper's TITAN2D: {area:.4f} m^2)" if area else ""
 
 
 @hydra.main(config_path="conf", config_name="reference", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
 
     out_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
         run(cfg, out_dir)
-    except (ValueError, KeyError, TypeError) as e:
+    except (ValueError, KeyError, TypeError, OSError) as e:  # ConfigError is a ValueError
         msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        from avalanche_pinn.io import RunFolderError
+
+        if HydraConfig.get().mode != RunMode.MULTIRUN and not isinstance(e, RunFolderError):
+            _remove_empty_run_dir(out_dir)
         print(f"error: {msg}", file=sys.stderr)
         sys.exit(2)
 
 
+def _remove_empty_run_dir(run_dir: Path) -> None:
+    """A refused config leaves no folder: remove one holding only what Hydra wrote (.hydra/, the log, the lock)."""
+    import shutil
+
+    if not run_dir.is_dir():
+        return
+    names = {p.name for p in run_dir.iterdir()}
+    if names <= {".hydra", "reference.log", ".run.lock"}:
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
 if __name__ == "__main__":
+    from avalanche_pinn.io import check_output_argv
+
+    problem = check_output_argv(sys.argv[1:], "outputs")
+    if problem:  # before Hydra, whose own failure to create the folder is a traceback
+        print(f"error: {problem}", file=sys.stderr)
+        sys.exit(2)
     main()

@@ -1,10 +1,35 @@
-"""Train a PINN on a scene: `python train.py case=sh1d_coupled model.width=32 trainer.max_time=00:00:02:00`."""
+"""Train a PINN on a scene.
+
+    python train.py                                  # the fast 1D preset (experiment=sh1d_fast): minutes on a CPU
+    python train.py case=sh1d_coupled                # the paper's settings for the coupled 1D case (20k epochs)
+    python train.py case=c4 experiment=c4_cpu        # any case / preset; plain `case=X` runs the paper's settings
+
+A plain `python train.py` (no case= and no experiment= on the command line) runs experiment=sh1d_fast and says so:
+the paper's 20,000-epoch run takes ~37 min on 2 cores. Bad input: one line on stderr, exit status 2, no run folder
+left behind. A finished run prints its folder, its headline metrics beside the paper's bar, the figures folder and
+the TensorBoard command.
+"""
+import re
+import shutil
 import sys
+from pathlib import Path
+
+try:
+    import avalanche_pinn  # noqa: F401
+except ImportError:  # running from a clone without `pip install -e .`
+    sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
+
+DEFAULT_PRESET = "experiment=sh1d_fast"
+PAPER_HINT = "the paper's settings: python train.py case=sh1d_coupled"
+_SCENE_OR_PRESET = re.compile(r"^[+~]*(case|experiment)([/=@]|$)")
+# what Hydra writes into a single run's folder before train() starts; a folder holding nothing else is removed
+# after a config error
+HYDRA_ONLY = {".hydra", "train.log", ".run.lock"}
 
 
 class RunFailed(RuntimeError):
@@ -20,25 +45,69 @@ def _fail(code: int, message: str):
     sys.exit(code)
 
 
+def remove_empty_run_dir(run_dir: Path) -> bool:
+    """Remove a single run's folder that holds only what Hydra wrote before train() refused the config (.hydra/, the
+    log, the run lock): a config error leaves no folder behind. Anything else in it (a run to resume, results)
+    keeps it."""
+    if not run_dir.is_dir():
+        return False
+    names = {p.name for p in run_dir.iterdir()}
+    hydra_files = {p.name for p in (run_dir / ".hydra").iterdir()} if (run_dir / ".hydra").is_dir() else set()
+    if not names <= HYDRA_ONLY or not hydra_files <= {"config.yaml", "hydra.yaml", "overrides.yaml"}:
+        return False
+    shutil.rmtree(run_dir, ignore_errors=True)
+    return True
+
+
 @hydra.main(config_path="conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
     from avalanche_pinn import io
-    from avalanche_pinn.config import ConfigError
-    from avalanche_pinn.pipeline import train
+    from avalanche_pinn.config import ConfigError, validate
+    from avalanche_pinn.io import RunError, RunFolderError
+    from avalanche_pinn.validation import check_config_values
 
-    run_dir = HydraConfig.get().runtime.output_dir
+    multirun = HydraConfig.get().mode == RunMode.MULTIRUN
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
     try:
+        check_config_values(cfg)  # before torch is imported: a bad value is refused in a second
+        validate(cfg)
+        from avalanche_pinn.pipeline import summary_lines, train
+
         metrics = train(cfg, run_dir)
-    except ConfigError as err:
-        if HydraConfig.get().mode == RunMode.MULTIRUN:  # the sweep's summary lists the job with its reason
-            io.write_json(f"{run_dir}/metrics.json", {"case": cfg.case.get("name"), "status": "failed",
-                                                      "reason": f"config error: {err}"})
+    except RunFolderError as err:  # the folder is another run's: write nothing into it
         return _fail(2, str(err))
+    except ConfigError as err:
+        if multirun:  # the sweep's summary lists the job with its reason
+            io.write_json(run_dir / "metrics.json", {"case": cfg.case.get("name"), "status": "failed",
+                                                     "reason": f"config error: {err}"})
+        else:
+            remove_empty_run_dir(run_dir)
+        return _fail(2, str(err))
+    except RunError as err:  # metrics.json already says failed, with the reason
+        return _fail(1, f"run failed: {err}")
     if metrics.get("status") != "ok":
-        return _fail(1, f"run failed: {metrics.get('reason')}")
+        return _fail(1, f"run failed: {metrics.get('reason')} ({run_dir / 'metrics.json'})")
+    print("\n".join(summary_lines(run_dir, metrics)), flush=True)
     # returned for sweepers (e.g. optuna) that minimise a metric
     return metrics.get(cfg.get("objective") or "rmse_h_mean")
 
 
+def _default_preset(argv: list[str]) -> list[str]:
+    """argv with the fast preset added when it names neither a case nor a preset (plain `python train.py`)."""
+    args = argv[1:]
+    if any(_SCENE_OR_PRESET.match(a) for a in args) or any(a in ("-h", "--help", "--hydra-help") for a in args):
+        return argv
+    print(f"no case= or experiment= given: running {DEFAULT_PRESET} (the coupled 1D case, minutes on a CPU); "
+          f"{PAPER_HINT}", file=sys.stderr)
+    return [*argv, DEFAULT_PRESET]
+
+
 if __name__ == "__main__":
+    from avalanche_pinn.io import check_output_argv
+
+    problem = check_output_argv(sys.argv[1:], "outputs")
+    if problem:  # before Hydra, whose own failure to create the folder is a traceback
+        print(f"error: {problem}", file=sys.stderr)
+        sys.exit(2)
+    sys.argv = _default_preset(sys.argv)
     main()

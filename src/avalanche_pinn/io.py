@@ -1,6 +1,7 @@
 """Atomic output writing: a crash never leaves a half-written file that a later run would trust."""
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import tempfile
@@ -8,6 +9,8 @@ from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+
+from .config import ConfigError
 
 
 def _umask() -> int:
@@ -78,3 +81,72 @@ def write_csv(path, frame) -> Path:
 
 def save_figure(path, figure) -> Path:
     return atomic(path, lambda tmp: figure.savefig(tmp, format=Path(path).suffix.lstrip(".") or "png", dpi=110))
+
+
+class RunError(RuntimeError):
+    """A run that failed after it started (metrics.json says `failed` and why; the traceback is in traceback.txt)."""
+
+
+class RunFolderError(ConfigError):
+    """The run folder cannot be used (another run holds it, it is not writable): nothing was written into it."""
+
+
+class RunLock:
+    """An exclusive lock on <run dir>/.run.lock for the life of a run: a second run started into the same
+    hydra.run.dir refuses at once instead of mixing its checkpoints and results into the first one's. flock is
+    released by the kernel when the process dies, so a killed run never leaves a stale lock behind."""
+
+    NAME = ".run.lock"
+
+    def __init__(self, run_dir: Path) -> None:
+        self.path = Path(run_dir) / self.NAME
+        self.fd: int | None = None
+
+    def __enter__(self) -> "RunLock":
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError as err:
+            raise RunFolderError(f"run folder {self.path.parent} is not writable ({err.strerror})") from None
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(self.fd)
+            self.fd = None
+            raise RunFolderError(f"run folder {self.path.parent} is in use by another run (its lock {self.path} is "
+                                 "held); choose another hydra.run.dir or wait for it to end") from None
+        os.ftruncate(self.fd, 0)
+        os.write(self.fd, f"{os.getpid()}\n".encode())
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.fd is not None:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+            self.fd = None
+
+
+def unwritable_reason(folder: str | os.PathLike) -> str | None:
+    """Why a folder cannot be created or written (its nearest existing ancestor is a file, read-only, or not
+    searchable), or None. Checked before Hydra creates the run folder, whose failure is a traceback."""
+    path = Path(folder).expanduser().absolute()
+    ancestor = path
+    while not ancestor.exists() and ancestor != ancestor.parent:
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        return f"{ancestor} is not a folder"
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        return f"{ancestor} is not writable"
+    return None
+
+
+def check_output_argv(argv: list[str], default: str) -> str | None:
+    """The one-line reason the run folder an entry point's command line asks for (hydra.run.dir=, or
+    hydra.sweep.dir= with -m; else `default` under the working directory) cannot be written, or None."""
+    multirun = any(a in ("-m", "--multirun") for a in argv)
+    key = "hydra.sweep.dir=" if multirun else "hydra.run.dir="
+    folder = next((a[len(key):] for a in reversed(argv) if a.startswith(key)), None)  # Hydra: the last wins
+    if folder is not None and "${" in folder:  # an interpolation: Hydra resolves it; check its fixed prefix
+        folder = folder.split("${", 1)[0] or "."
+    reason = unwritable_reason(folder if folder is not None else default)
+    return None if reason is None else f"cannot write the run folder {folder or default}: {reason}"

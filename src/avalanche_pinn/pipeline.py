@@ -7,7 +7,9 @@ status "failed" with the reason and never "ok".
 from __future__ import annotations
 
 import logging
+import os
 import signal
+import sys
 import threading
 import time
 import warnings
@@ -17,12 +19,13 @@ import lightning as L
 import numpy as np
 import pandas as pd
 import torch
-from lightning.pytorch.callbacks import Callback, ModelCheckpoint, TQDMProgressBar
+from lightning.pytorch.callbacks import Callback, ModelCheckpoint, ProgressBar
 from lightning.pytorch.loggers import TensorBoardLogger
 from lightning.pytorch.plugins.io import TorchCheckpointIO
 from omegaconf import DictConfig, OmegaConf
 
 from . import io
+from .io import RunError, RunFolderError, RunLock  # noqa: F401  (entry points catch these)
 from .allocator import keep_freed_memory
 from .config import ConfigError, validate
 from .data.datamodule import PointsDataModule
@@ -33,16 +36,100 @@ from .evaluation import evaluate2d, figures2d
 from .evaluation.evaluate1d import Evaluator1D, Grid1D, error_metrics, predict_fields
 from .evaluation.evaluate2d import Evaluator2D
 from .reference.api import load_or_compute
-from .models.flow_map import LabelRegion
+from .scenes.geometry import LabelRegion
 from .models.pinn_module import NonFiniteLossError, PINNModule
 from .provenance import provenance
 from .scenes import build_scene
+from .scenes.paper_bars import headline
+from .validation import check_config_values
 
 log = logging.getLogger(__name__)
 # One Lightning step is one optimiser step here, so the post-step state is the one a checkpoint should hold.
 warnings.filterwarnings("ignore", message="Using ModelCheckpoint with manual optimization")
 warnings.filterwarnings("ignore", message=".*isinstance.treespec, LeafSpec.*")
 warnings.filterwarnings("ignore", message=".*does not have many workers.*")
+# torch.load's notice about weights_only: the checkpoints read here are the run's own (or named by the user)
+warnings.filterwarnings("ignore", message=".*weights_only.*")
+warnings.filterwarnings("ignore", category=FutureWarning, module="lightning.*")
+
+
+class _DropNoise(logging.Filter):
+    """Lightning's advertisement for its cloud logger is not the user's concern."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "litlogger" not in record.getMessage()
+
+
+def quiet_lightning() -> None:
+    """Each Lightning log line once: Lightning gives its loggers their own stderr handler, and under Hydra the root
+    logger prints them again (stdout and train.log); keep the root's, drop Lightning's, and the litlogger tip."""
+    root_has_handlers = bool(logging.getLogger().handlers)
+    for name in ("lightning.pytorch", "lightning.fabric", "lightning", "pytorch_lightning"):
+        logger = logging.getLogger(name)
+        if root_has_handlers:
+            for handler in list(logger.handlers):
+                logger.removeHandler(handler)
+            logger.propagate = True
+        if not any(isinstance(f, _DropNoise) for f in logger.filters):
+            logger.addFilter(_DropNoise())
+    for name in ("lightning.pytorch.utilities.rank_zero", "lightning.fabric.utilities.rank_zero"):
+        logger = logging.getLogger(name)
+        if not any(isinstance(f, _DropNoise) for f in logger.filters):
+            logger.addFilter(_DropNoise())
+
+
+class StepProgressBar(ProgressBar):
+    """One bar over the optimiser steps of the whole run (Lightning's counts its internal "epochs"), named by the
+    stage it is in (Adam, then L-BFGS) and showing the latest validation error."""
+
+    def __init__(self, adam_steps: int, total_steps: int, refresh_every: int, metric: str) -> None:
+        super().__init__()
+        self.adam_steps, self.total_steps = adam_steps, total_steps
+        self.refresh_every = max(1, refresh_every)
+        self.metric = metric
+        self._enabled = True
+        self.bar = None
+
+    def disable(self) -> None:
+        self._enabled = False
+
+    def enable(self) -> None:
+        self._enabled = True
+
+    def _stage(self, step: int) -> str:
+        return "Adam" if step < self.adam_steps else "L-BFGS"
+
+    def on_train_start(self, trainer, pl_module) -> None:
+        if not self._enabled or not trainer.is_global_zero:
+            return
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=self.total_steps, initial=trainer.global_step, unit="step", file=sys.stderr,
+                        dynamic_ncols=True, desc=self._stage(trainer.global_step), leave=True)
+
+    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+        step = trainer.global_step
+        if self.bar is not None and (step % self.refresh_every == 0 or step >= self.total_steps):
+            self.bar.n = step
+            self.bar.set_description(self._stage(step), refresh=False)
+            loss = trainer.callback_metrics.get("loss")
+            postfix = {} if loss is None else {"loss": f"{float(loss):.2e}"}
+            history = getattr(pl_module, "val_history", None)
+            if history and self.metric in history[-1]:
+                postfix[self.metric] = f"{float(history[-1][self.metric]):.3g}"
+            self.bar.set_postfix(postfix, refresh=False)
+            self.bar.refresh()
+
+    def _close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        self._close()
+
+    def on_exception(self, trainer, pl_module, exception) -> None:
+        self._close()
 
 
 class AtomicCheckpointIO(TorchCheckpointIO):
@@ -82,7 +169,9 @@ class SaveOnInterrupt(Callback):
         if threading.current_thread() is threading.main_thread():
             self._previous_handler = signal.signal(signal.SIGINT, self._request_stop)
 
-    def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
+        # before the next step rather than at the end of the last one: every callback has then finished with the
+        # last step (the weight average has moved, the periodic checkpoint is written), whatever their order
         if self.requested:
             raise KeyboardInterrupt  # Lightning's handler: on_exception (saves below), then sys.exit(1)
 
@@ -131,9 +220,7 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
         n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs and not lagrangian, observations=observations,
     )
     if lagrangian:
-        datamodule.labels = LabelRegion(scene, float(cfg.model.hard_ic_edge_width) if scene.kind == "pile2d" else 0.0,
-                                        str(cfg.data.get("label_density", "area")))
-        datamodule.label_time_groups = int(cfg.data.get("label_time_groups", 0))
+        datamodule.labels = LabelRegion(scene, float(cfg.model.hard_ic_edge_width) if scene.kind == "pile2d" else 0.0)
     elif scene.dimension == 2 and cfg.data.collocation_region != "domain":
         margin = float(cfg.data.envelope_margin_m)
         datamodule.envelope = (SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold, margin)
@@ -166,7 +253,7 @@ def holdout_loss(module: PINNModule, datamodule: PointsDataModule, seed: int = H
         points = datamodule.sample_holdout(seed + k, device)
         with torch.enable_grad():  # the reverse derivative strategies differentiate the network
             # the plain mean of the PDE residual, whatever stage training stopped in
-            terms = module.loss_terms(points, plain_mean=True)
+            terms = module.loss_terms(points)
         for name, value in terms.items():
             sums[name] = sums.get(name, 0.0) + float(value.detach()) / n_sets
     total = sum(module.weights[name] * value for name, value in sums.items())
@@ -187,7 +274,6 @@ def load_run(run_dir: str | Path) -> tuple[DictConfig, PINNModule, PointsDataMod
                                       weights_only=False)["state_dict"])
     if scene.dimension == 2:
         module.volume_cell_area = datamodule.volume_cell_area
-    module.label_time_groups = datamodule.label_time_groups
     return cfg, module, datamodule
 
 
@@ -198,8 +284,14 @@ def score_run(run_dir: str | Path) -> dict[str, float]:
 
 
 def _observations(scene, cfg, reference):
-    """The data-loss table (N, 4) for 2D scenes that use it, else None."""
+    """The data-loss table (N, 4) for 2D scenes that use it, else None (with a warning naming a file given for
+    nothing: a 1D scene or loss.w_data=0 never reads it)."""
     if scene.dimension == 1 or float(cfg.loss.w_data) <= 0:
+        for key in ("data.observations", "case.observations"):
+            path = OmegaConf.select(cfg, key, default=None)
+            if path:
+                why = "a 1D scene has no data loss" if scene.dimension == 1 else "loss.w_data=0"
+                log.warning("%s=%s is not used by this run (%s)", key, path, why)
         return None, {"origin": "none"}
     source = cfg.data.get("observations") or getattr(scene, "observations", None)
     try:
@@ -209,13 +301,51 @@ def _observations(scene, cfg, reference):
     return (table if len(table) else None), info
 
 
+RESULT_FILES = ("metrics.json", "fields.npz", "summary.csv", "time_series.csv", "loss_history.csv")
+
+
+def check_run_folder(run_dir: Path, resuming: bool, overwrite: bool) -> None:
+    """A fresh run refuses a folder that holds another run's results (or a resumable checkpoint): they would be
+    overwritten piecemeal, leaving a folder whose files contradict each other. Resuming (ckpt_path) continues the
+    folder's own run; `overwrite=true` says the old results may go."""
+    if resuming or overwrite or not run_dir.is_dir():
+        return
+    found = [name for name in RESULT_FILES if (run_dir / name).exists()]
+    if (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir()):
+        found.append("checkpoints/")
+    if found:
+        raise RunFolderError(f"run folder {run_dir} already holds a run's results ({', '.join(found)}): choose another "
+                             "hydra.run.dir, resume it with ckpt_path=last, or pass overwrite=true to replace them")
+
+
+def read_checkpoint(path: str) -> None:
+    """Read the checkpoint to resume from before the run says it is running: a truncated or corrupt file is a
+    one-line failure, not a traceback from inside Trainer.fit."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)
+        if not isinstance(state, dict) or "state_dict" not in state:
+            raise ValueError("no state_dict in it")
+    except Exception as err:  # noqa: BLE001 -- pickle, zip and torch errors alike
+        raise RunError(f"cannot resume from {path}: the checkpoint is unreadable "
+                       f"({type(err).__name__}: {_one_line(err)})") from None
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(str(err).split())
+    return text[:300] if text else type(err).__name__
+
+
 def train(cfg: DictConfig, run_dir: str | Path) -> dict:
-    """Run one training job; returns the metrics dict (also written to metrics.json)."""
+    """Run one training job; returns the metrics dict (also written to metrics.json).
+
+    Before anything is written: the config's values (validation.check_config_values, config.validate), the scene,
+    the checkpoint path and the run folder (RunFolderError: another run's results, or a run holding its lock). Then,
+    for the life of the run, the folder's lock; any exception from there on leaves metrics.json `failed` with the
+    reason (RunError: the traceback in traceback.txt) -- never `running` for good."""
     run_dir = Path(run_dir)
     started = time.perf_counter()
+    check_config_values(cfg)  # strings, NaN / inf, seed range, memory estimates: ConfigError naming the key
     validate(cfg)  # ConfigError before any work
-    if cfg.trainer.get("keep_freed_memory", True):
-        keep_freed_memory()
     try:
         scene = build_scene(cfg.case)
     except ValueError as err:
@@ -228,12 +358,38 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
             raise ConfigError(f"ckpt_path=last: no {ckpt_path} (resume needs the original run dir: hydra.run.dir=...)")
     elif ckpt_path and not Path(ckpt_path).is_file():
         raise ConfigError(f"ckpt_path={ckpt_path!r}: no such checkpoint file")
+    with RunLock(run_dir):
+        check_run_folder(run_dir, resuming=bool(ckpt_path), overwrite=bool(cfg.get("overwrite", False)))
+        try:
+            return _train_locked(cfg, run_dir, scene, ckpt_dir, ckpt_path, started)
+        except (ConfigError, KeyboardInterrupt, SystemExit):
+            raise
+        except RunError as err:
+            _failed(run_dir, scene.name, str(err))
+            raise
+        except Exception as err:  # noqa: BLE001 -- whatever broke, the folder must not claim to be running
+            import traceback
 
+            io.write_text(run_dir / "traceback.txt", traceback.format_exc())
+            reason = f"{type(err).__name__}: {_one_line(err)}"
+            _failed(run_dir, scene.name, reason)
+            raise RunError(f"{reason} (traceback in {run_dir / 'traceback.txt'})") from err
+
+
+def _train_locked(cfg: DictConfig, run_dir: Path, scene, ckpt_dir: Path, ckpt_path: str | None,
+                  started: float) -> dict:
+    if cfg.trainer.get("keep_freed_memory", True):
+        keep_freed_memory()
     reference = None
     if scene.dimension == 2:  # the reference is loaded from its cache (computed once if missing)
-        reference = load_or_compute(scene, cfg.reference, log=log.info)
+        try:
+            reference = load_or_compute(scene, cfg.reference, log=log.info)
+        except ValueError as err:  # a grid beyond the machine's memory, unusable solver settings
+            raise ConfigError(str(err)) from None
     observations, obs_info = _observations(scene, cfg, reference)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    if ckpt_path:
+        read_checkpoint(ckpt_path)
+    quiet_lightning()
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
 
     adam_steps = int(cfg.trainer.epochs)
@@ -251,7 +407,8 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     # Ctrl-C (or any exception) mid-training still leaves a resumable last.ckpt
     callbacks = [checkpoint, SaveOnInterrupt(ckpt_dir / "last.ckpt")]
     if cfg.trainer.progress_bar:
-        callbacks.append(TQDMProgressBar(refresh_rate=max(1, int(cfg.trainer.log_every))))
+        callbacks.append(StepProgressBar(adam_steps, total_steps, int(cfg.trainer.log_every),
+                                         "rmse_h_mean" if scene.dimension == 1 else "iou_mean"))
     trainer = L.Trainer(
         max_steps=total_steps, max_epochs=-1, max_time=cfg.trainer.max_time,
         accelerator=str(cfg.trainer.accelerator), devices=cfg.trainer.devices, strategy=str(cfg.trainer.strategy),
@@ -263,7 +420,10 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     )
     logger.log_hyperparams(OmegaConf.to_container(cfg, resolve=True))
     # Until it ends, the run folder says so: a killed run never leaves (or keeps) a metrics.json claiming success.
+    # Written only now, after the checkpoint to resume from was read.
     io.write_json(run_dir / "metrics.json", {"case": scene.name, "status": "running"})
+    if bool(cfg.physics.get("compile", False)):
+        log.info("compiling the residual graph (physics.compile=true), ~20-120 s before the first step")
     train_started = time.perf_counter()
     status, reason = "ok", None
     try:
@@ -304,6 +464,25 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
         metrics["friction_direction"] = scene.friction_direction
     io.write_json(run_dir / "metrics.json", metrics)
     return metrics
+
+
+def summary_lines(run_dir: str | Path, metrics: dict, dimension: int | None = None) -> list[str]:
+    """What a finished run prints last (3-6 lines): its folder, the headline metrics beside the paper's bar, the
+    figures folder and the TensorBoard command."""
+    run_dir = Path(run_dir)
+    if dimension is None:
+        dimension = 1 if "rmse_h_mean" in metrics else 2
+    steps = metrics.get("epochs")
+    took = metrics.get("train_time_s")
+    budget = f" after {steps} steps, {took:.0f} s of training" if isinstance(took, (int, float)) and steps else ""
+    lines = [f"run folder: {run_dir}",
+             f"  {metrics.get('case')}: {headline(str(metrics.get('case')), metrics, dimension)}{budget}"]
+    figures_dir = run_dir / "figures"
+    if figures_dir.is_dir():
+        lines.append(f"  figures: {figures_dir}/")
+    if (run_dir / "tb").is_dir():
+        lines.append(f"  TensorBoard: tensorboard --logdir {run_dir / 'tb'}")
+    return lines
 
 
 def against_reference_1d(net, scene, cfg) -> dict:
@@ -357,8 +536,9 @@ def evaluate_2d(module: PINNModule, scene, reference, observations, cfg, run_dir
     pred = evaluate2d.predict_on_grid(net, reference.x, reference.y, reference.t)
     scalars, series = evaluate2d.compare(pred, reference, scene)
     if module.val_history:  # Appendix B's strip figure: V(t_max)/V0 averaged over the last 10,000 epochs
-        recent = [r["volume_ratio_final"] for r in module.val_history if r["step"] >= module.global_step - 10000]
-        scalars["volume_ratio_last_10000_epochs_mean"] = float(np.mean(recent))
+        window = min(10000, int(module.global_step))  # the key names the window the run actually had
+        recent = [r["volume_ratio_final"] for r in module.val_history if r["step"] >= module.global_step - window]
+        scalars[f"volume_ratio_last_{window}_steps_mean"] = float(np.mean(recent))
     io.write_npz(run_dir / "fields.npz", x=reference.x, y=reference.y, t=reference.t, **pred)
     io.write_csv(run_dir / "time_series.csv", pd.DataFrame(series))
     if hasattr(net, "residual_moments_over_time"):  # the Lagrangian frame: the residual integrated over the mass

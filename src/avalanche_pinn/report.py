@@ -41,18 +41,20 @@ from typing import Any
 
 from hydra.experimental.callback import Callback
 
+from .evaluation.run_folders import ENSEMBLE, _job_sort_key, is_run_dir, job_dirs
+
 log = logging.getLogger(__name__)
 
 SUMMARY = "summary.csv"
 BY_SETTING = "summary_by_setting.csv"
 SELECTED = "selected.csv"
 SELECT_BY = "holdout_loss"
-ENSEMBLE = "ensemble"
 FIGURES = "figures"
 SEED_KEY = "seed"
 N_KEY = "data.obs_per_profile"
 # metrics drawn as errors (whichever a sweep's jobs report) and as cost
-ERROR_METRICS = ("rmse_h_mean", "rmse_u_mean", "rmse_h_global_m", "iou_mean")
+# (1D: the u error on the exact support, not rmse_u_mean over the whole grid, whose dry part the README says to ignore)
+ERROR_METRICS = ("rmse_h_mean", "rmse_u_wet_mean", "rmse_h_global_m", "iou_mean")
 TIME_METRIC = "wall_time_s"
 # bookkeeping columns: never "swept keys"
 META_COLUMNS = ("job", "status", "reason", "job_dir")
@@ -84,18 +86,6 @@ def _read_yaml_list(path: Path) -> list[str]:
         return []
 
 
-def _job_sort_key(path: Path):
-    return (0, int(path.name), "") if path.name.isdigit() else (1, 0, path.name)
-
-
-def job_dirs(sweep_dir: Path) -> list[Path]:
-    """The sweep's job folders: children holding a Hydra job record or a metrics.json."""
-    found = [p for p in Path(sweep_dir).iterdir()
-             if p.is_dir() and p.name != ENSEMBLE  # the sweep's own ensemble of its jobs is not a job
-             and ((p / ".hydra" / "overrides.yaml").is_file() or (p / "metrics.json").is_file())]
-    return sorted(found, key=_job_sort_key)
-
-
 def planned_jobs(sweep_dir: Path) -> list[list[str]] | int | None:
     """What the sweep meant to run, from ``multirun.yaml``: the override lists of a basic-sweeper grid (job number =
     index), a trial count for other sweepers (optuna's ``n_trials``), or None when it cannot be told."""
@@ -118,17 +108,33 @@ def planned_jobs(sweep_dir: Path) -> list[list[str]] | int | None:
             return int(n) if n is not None else None
         if not path.is_file():
             return None
-        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-        from hydra.core.override_parser.overrides_parser import OverridesParser
-
         params = sweeper.get("params") or {}
         texts = [f"{k}={v}" for k, v in params.items()]
         texts += [str(x) for x in cfg.hydra.overrides.task]
-        batches = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(texts), None)
-        return [job for batch in batches for job in batch]
+        return expand_grid(texts)
     except Exception as err:  # noqa: BLE001 -- a glob sweep or an unresolvable value: unknown, not fatal
         log.debug("cannot expand the planned jobs of %s: %s", sweep_dir, err)
         return None
+
+
+def expand_grid(texts: list[str]) -> list[list[str]]:
+    """The jobs of a basic-sweeper grid, in its order (the cartesian product of the overrides' values, later keys
+    varying fastest; a key given twice keeps its last value, at its first place), from Hydra's public override
+    parser alone."""
+    import itertools
+
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    lists: dict[str, list[str]] = {}
+    for override in OverridesParser.create().parse_overrides(texts):
+        key = override.get_key_element()
+        if override.is_sweep_override():
+            if not override.is_discrete_sweep():
+                raise ValueError(f"{key}: not a discrete sweep (range or interval)")
+            lists[key] = [f"{key}={value}" for value in override.sweep_string_iterator()]
+        else:
+            lists[key] = [f"{key}={override.get_value_element_as_str()}"]
+    return [list(job) for job in itertools.product(*lists.values())]
 
 
 def _study_keys(job_dir: Path) -> dict[str, Any]:
@@ -604,13 +610,15 @@ def load_summary(sweep_dir: str | Path):
 
 
 # ---------------------------------------------------------------------------------------------------- entry point
-def aggregate(sweep_dir: str | Path, figures: bool = True):
+def aggregate(sweep_dir: str | Path, figures: bool = True, frame=None):
     """Collect the sweep into ``summary.csv`` (+ ``summary_by_setting.csv``), draw the figures, log failed/missing
-    jobs. Returns the table."""
+    jobs. Returns the table (`frame`: one already collected)."""
     from . import io
 
     sweep_dir = Path(sweep_dir)
-    frame = collect(sweep_dir)
+    if is_run_dir(sweep_dir):
+        raise ValueError(f"{sweep_dir} is a single run's folder, not a multirun folder")
+    frame = collect(sweep_dir) if frame is None else frame
     io.write_csv(sweep_dir / SUMMARY, frame)
     stats = by_setting(frame) if len(frame) else None
     if stats is not None and len(stats):
@@ -659,7 +667,7 @@ def _preload() -> None:
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot  # noqa: F401
     import pandas  # noqa: F401
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper  # noqa: F401
+    from hydra.core.override_parser.overrides_parser import OverridesParser  # noqa: F401
 
     from . import io  # noqa: F401
     from .evaluation import figures  # noqa: F401
@@ -705,12 +713,32 @@ class AggregateSweep(Callback):
         try:
             atexit.unregister(self._at_exit)
             frame = aggregate(self._sweep_dir, figures=self.figures)
-            bad = frame[frame["status"] != "ok"] if len(frame) else frame
-            print(f"summary: {self._sweep_dir / SUMMARY} ({len(frame)} jobs, {len(bad)} failed or missing)",
-                  file=sys.stderr)
+            print("\n".join(summary_lines(self._sweep_dir, frame)), file=sys.stderr)
         except Exception as err:  # noqa: BLE001 -- the sweep's results stay on disk; say why the summary is absent
             log.error("aggregating %s failed: %s (rerun: python -m avalanche_pinn.report %s)",
                       self._sweep_dir, err, self._sweep_dir)
+
+
+def summary_lines(sweep_dir: Path, frame) -> list[str]:
+    """What a sweep prints when it ends (3-6 lines, the shape of a single run's): the summary table with its job
+    counts, the headline metric's mean over the ok jobs per case beside the paper's bar, the figures folder and the
+    TensorBoard command over every job."""
+    from .scenes.paper_bars import headline
+
+    sweep_dir = Path(sweep_dir)
+    bad = frame[frame["status"] != "ok"] if len(frame) else frame
+    lines = [f"summary: {sweep_dir / SUMMARY} ({len(frame)} jobs, {len(bad)} failed or missing)"]
+    ok = frame[frame["status"] == "ok"] if len(frame) else frame
+    if len(ok) and "case" in ok:
+        for case, part in list(ok.groupby(ok["case"].astype(str), sort=False))[:3]:
+            means = {c: float(part[c].astype(float).mean()) for c in ERROR_METRICS + ("volume_ratio_final",)
+                     if c in part and part[c].notna().any()}
+            dimension = 1 if "rmse_h_mean" in means else 2
+            lines.append(f"  {case} (mean of {len(part)} ok job(s)): {headline(case, means, dimension)}")
+    if (sweep_dir / FIGURES).is_dir():
+        lines.append(f"  figures: {sweep_dir / FIGURES}/")
+    lines.append(f"  TensorBoard: tensorboard --logdir {sweep_dir}")
+    return lines[:6]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -724,11 +752,16 @@ def main(argv: list[str] | None = None) -> int:
     if not sweep_dir.is_dir():
         print(f"error: {sweep_dir}: no such sweep folder", file=sys.stderr)
         return 2
-    frame = aggregate(sweep_dir, figures=not args.no_figures)
+    if is_run_dir(sweep_dir):  # its summary.csv is the run's own: never overwrite it with a sweep table
+        print(f"error: {sweep_dir} is a single run's folder (it holds its own metrics.json / .hydra), not a multirun "
+              "folder: nothing written", file=sys.stderr)
+        return 2
+    frame = collect(sweep_dir)
     if frame.empty:
-        print(f"error: {sweep_dir}: no job folders (expected <job>/.hydra/overrides.yaml or <job>/metrics.json)",
-              file=sys.stderr)
+        print(f"error: {sweep_dir}: no job folders (expected <job>/.hydra/overrides.yaml or <job>/metrics.json): "
+              "nothing written", file=sys.stderr)
         return 1
+    frame = aggregate(sweep_dir, figures=not args.no_figures, frame=frame)
     n_ok = int((frame["status"] == "ok").sum())
     print(f"{sweep_dir / SUMMARY}: {len(frame)} jobs, {n_ok} ok")
     bad = frame[frame["status"] != "ok"]

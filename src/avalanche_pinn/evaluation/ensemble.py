@@ -3,6 +3,9 @@
     python -m avalanche_pinn.evaluation.ensemble RUN_DIR RUN_DIR ... --out DIR
     python -m avalanche_pinn.evaluation.ensemble SWEEP_DIR --out DIR      # every job of a multirun
 
+DIR must be new, empty, or an earlier ensemble of the same members: a folder holding another run's results is
+refused (one line, exit 2) unless --force.
+
 Why: seed-to-seed spread of one PINN run (C4: sigma ~ 3.5 IoU points) is as large as the margins we care about. The
 ensemble's depth is the members' mean depth, so its volume is the members' mean volume (mass is conserved exactly
 when each member conserves it); its velocities are momentum-weighted (sum h u / sum h). `wet_fraction` is the share
@@ -27,6 +30,7 @@ from omegaconf import OmegaConf
 
 from .. import io
 from . import evaluate2d, figures, figures2d, metrics
+from .run_folders import FolderRefused, check_ensemble_output, job_dirs
 
 FIELD_KEYS = ("x", "y", "t", "h", "u", "v")
 
@@ -51,8 +55,6 @@ def combine(members: list[dict[str, np.ndarray]], threshold: float) -> dict[str,
 
 def member_dirs(paths: list[str | Path]) -> list[Path]:
     """Run folders from the arguments: a run folder as given, a multirun folder expanded to its jobs."""
-    from ..report import job_dirs
-
     found: list[Path] = []
     for p in map(Path, paths):
         if not p.is_dir():
@@ -176,7 +178,7 @@ def evaluate(run_dirs: list[Path], out_dir: Path, draw_figures: bool = True) -> 
         io.save_figure(out_dir / "figures" / "wet_fraction.png", fig)
         figures.close(fig)
     io.write_json(out_dir / "metrics.json", {"case": scene.name, "status": "ok", "kind": "ensemble", **scalars})
-    return scalars
+    return {"case": scene.name, **scalars}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -185,20 +187,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("runs", nargs="+", help="run folders, or a multirun folder (all its jobs)")
     parser.add_argument("--out", required=True, help="folder for the ensemble's metrics.json, fields.npz, ...")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--force", action="store_true",
+                        help="write into --out even if it holds another run's results (they are overwritten)")
     args = parser.parse_args(argv)
     out_dir = Path(args.out)
     try:
         run_dirs = member_dirs(args.runs)
         if out_dir.resolve() in {p.resolve() for p in run_dirs}:
             raise EnsembleError(f"--out {out_dir} is one of the members")
+        check_ensemble_output(out_dir, run_dirs, force=args.force)  # before anything is written
         scalars = evaluate(run_dirs, out_dir, draw_figures=not args.no_figures)
-    except EnsembleError as err:
+    except (EnsembleError, FolderRefused) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"{out_dir / 'metrics.json'}: {scalars['n_members']} members, mean IoU {100 * scalars['iou_mean']:.1f} % "
-          f"(members {100 * scalars['member_iou_mean_mean']:.1f} % on average; majority mask "
-          f"{100 * scalars['iou_mean_majority']:.1f} %), global RMSE {1000 * scalars['rmse_h_global_m']:.2f} mm")
+    print("\n".join(summary_lines(out_dir, scalars)))
     return 0
+
+
+def summary_lines(out_dir: Path, scalars: dict) -> list[str]:
+    """What the command prints last: the folder, the ensemble's IoU and RMSE beside the paper's bar, the members'
+    mean, the figures folder (the shape of a training run's last lines)."""
+    from ..scenes.paper_bars import headline
+
+    lines = [f"ensemble folder: {out_dir}",
+             f"  {scalars.get('case', '')} ensemble of {scalars['n_members']}: {headline(str(scalars.get('case')), scalars, 2)}",
+             f"  members {100 * scalars['member_iou_mean_mean']:.1f} % mean IoU on average; majority mask "
+             f"{100 * scalars['iou_mean_majority']:.1f} %"]
+    if (out_dir / "figures").is_dir():
+        lines.append(f"  figures: {out_dir / 'figures'}/")
+    return lines
 
 
 if __name__ == "__main__":
