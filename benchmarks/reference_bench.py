@@ -22,6 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT / "src") not in sys.path:
     sys.path.insert(0, str(ROOT / "src"))
 
+if str(ROOT) not in sys.path:  # run as a script (the one-solve subprocesses), benchmarks/ is not on the path
+    sys.path.insert(0, str(ROOT))
 from benchmarks.study import RESULTS, invocation, record, study_dir  # noqa: E402
 TITAN2D_AREA_M2 = {"c1": 0.0965, "c2": 0.1061, "c3": 0.1538, "c4": 0.1579}  # paper, metrics_2d.csv
 
