@@ -98,7 +98,9 @@ def seed_statistics(frame: pd.DataFrame, metrics: Iterable[str], by: Sequence[st
     finished = frame[frame["status"] == "ok"] if "status" in frame.columns else frame
     if seed in finished.columns:
         finished = finished.drop_duplicates([*by, seed])
-    groups = finished.groupby([finished[k].astype(str) for k in by], sort=False) if by else [((), finished)]
+    # a key a job does not set (NaN) is a setting of its own, not a reason to drop the job
+    groups = finished.groupby([finished[k].astype(object).where(finished[k].notna(), "").astype(str) for k in by],
+                              sort=False) if by else [((), finished)]
     rows = []
     for key, group in groups:
         if len(group) < min_seeds:
