@@ -160,28 +160,8 @@ def bench_sh1d(args) -> None:
     table.to_csv(out, index=False)
     record(out, "Time to the paper's accuracy", invocation("benchmarks.run"), machine_label(args.gpu), "0")
     print(table.to_string(index=False))
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
-    for r in results:
-        h = r["history"]
-        if h.empty:
-            continue
-        axes[0].plot(h["train_time_s"], h["rmse_h"], label=r["name"])
-        axes[1].plot(h["train_time_s"], h["rmse_u_wet"], label=r["name"])
-    for ax, key in zip(axes, ("rmse_h", "rmse_u_wet")):
-        ax.axhline(PAPER_1D[key], color="k", ls="--", lw=1, label="paper")
-        ax.axhline(PAPER_1D[key] / 10, color="k", ls=":", lw=1, label="paper / 10")
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel("training time (s)")
-        ax.set_ylabel(f"{key} (time mean over the evaluation grid)")
-        ax.grid(alpha=0.3, which="both")
-    # one legend for both panels, below them: inside an axis it covers the curves
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 5), fontsize=8, frameon=False)
-    fig.suptitle(f"sh1d_coupled: error against training time — {machine_label(args.gpu)}")
-    fig.tight_layout(rect=(0, 0.08, 1, 1))
-    fig.savefig(out.with_suffix(".png"), dpi=110)
-    plt.close(fig)
+    plot_sh1d_histories({r["name"]: r["history"] for r in results},
+                        f"sh1d_coupled: error against training time — {machine_label(args.gpu)}", out.with_suffix(".png"))
 
 
 def study_of(experiment: str) -> str:
@@ -221,6 +201,31 @@ def replot() -> None:
         machine_text = str(history["machine"].iloc[0]) if "machine" in history else ""
         plot_c4_history(history, f"C4 ({preset}) vs reference — {machine_text}", csv.with_name(name).with_suffix(".png"))
         print(f"wrote {csv.with_name(name).with_suffix('.png')}")
+
+
+def plot_sh1d_histories(histories: dict[str, pd.DataFrame], title: str, path: Path) -> None:
+    """rmse_h and rmse_u_wet of each 1D run's validation history against training time (log-log), with the paper's
+    bar and a tenth of it; one legend for both panels, below them, where it covers no curve."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    for name, h in histories.items():
+        if h.empty:
+            continue
+        axes[0].plot(h["train_time_s"], h["rmse_h"], label=name)
+        axes[1].plot(h["train_time_s"], h["rmse_u_wet"], label=name)
+    for ax, key in zip(axes, ("rmse_h", "rmse_u_wet")):
+        ax.axhline(PAPER_1D[key], color="k", ls="--", lw=1, label="paper")
+        ax.axhline(PAPER_1D[key] / 10, color="k", ls=":", lw=1, label="paper / 10")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("training time (s)")
+        ax.set_ylabel(f"{key} (time mean)")
+        ax.grid(alpha=0.3, which="both")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 5), fontsize=8, frameon=False)
+    fig.suptitle(title)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def bench_c4(args) -> None:

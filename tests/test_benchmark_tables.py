@@ -204,25 +204,28 @@ def test_train_jobs_runs_in_parallel_keeps_order_and_trusts_no_stale_metrics(tmp
     assert "stub failure" in (tmp_path / "runs" / "b" / "bench_stderr.log").read_text()
 
 
-def test_c4_figure_legend_sits_below_the_axes(tmp_path):
-    """The legend of the time-to-accuracy figure must not cover the axes (it did when drawn inside them)."""
+@pytest.mark.parametrize("figure", ["c4", "sh1d"])
+def test_time_to_accuracy_legends_sit_below_the_axes(tmp_path, monkeypatch, figure):
+    """The legend of a time-to-accuracy figure must not cover the axes (it did when drawn inside them)."""
     import matplotlib.pyplot as plt
 
     from benchmarks import run
 
-    history = pd.DataFrame({"train_time_s": [10.0, 20.0, 40.0], "rmse_h_global_m": [0.01, 0.006, 0.004],
-                            "iou_mean": [0.3, 0.6, 0.72]})
-    captured = {}
-    monkey_close = plt.close
-    plt.close = lambda fig=None: captured.setdefault("fig", fig)  # keep the figure to measure it
-    try:
+    kept = []
+    monkeypatch.setattr(run.plt, "close", lambda fig=None: kept.append(fig))  # keep the figure to measure it
+    if figure == "c4":
+        history = pd.DataFrame({"train_time_s": [10.0, 20.0, 40.0], "rmse_h_global_m": [0.01, 0.006, 0.004],
+                                "iou_mean": [0.3, 0.6, 0.72]})
         run.plot_c4_history(history, "test", tmp_path / "f.png")
-    finally:
-        plt.close = monkey_close
-    fig = captured["fig"]
+    else:
+        history = pd.DataFrame({"train_time_s": [10.0, 20.0, 40.0], "rmse_h": [0.1, 0.01, 0.002],
+                                "rmse_u_wet": [0.3, 0.05, 0.006]})
+        run.plot_sh1d_histories({"a": history, "b": history * 1.1}, "test", tmp_path / "f.png")
+    fig = kept[0]
     renderer = fig.canvas.get_renderer()
     legend_box = fig.legends[0].get_window_extent(renderer)
     for ax in fig.axes:
         assert legend_box.y1 <= ax.get_window_extent(renderer).y0 + 1e-6
     assert (tmp_path / "f.png").is_file()
+    monkeypatch.undo()
     plt.close(fig)
