@@ -6,6 +6,7 @@ usual one for a mean: mean +- t_{n-1, 0.975} s / sqrt(n). Pure functions of arra
 """
 from __future__ import annotations
 
+import functools
 import math
 from typing import Iterable, Sequence
 
@@ -29,6 +30,7 @@ def student_t_cdf(t: float, df: int) -> float:
     return 0.5 + float(integral)
 
 
+@functools.lru_cache(maxsize=256)  # a report asks for the same few (0.975, n - 1) many times
 def student_t_quantile(p: float, df: int) -> float:
     """The t with P(T <= t) = p (bisection on student_t_cdf)."""
     if not 0.0 < p < 1.0:
