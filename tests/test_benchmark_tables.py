@@ -229,3 +229,25 @@ def test_time_to_accuracy_legends_sit_below_the_axes(tmp_path, monkeypatch, figu
     assert (tmp_path / "f.png").is_file()
     monkeypatch.undo()
     plt.close(fig)
+
+
+def test_ensemble_rows_score_disjoint_groups_and_single_runs(tmp_path, monkeypatch):
+    """k = 1 rows are the runs' own metrics; k = 2 groups consecutive seeds, each scored once (the scorer stubbed:
+    avalanche_pinn.evaluation.ensemble has its own tests), a short last group dropped."""
+    from avalanche_pinn.evaluation import ensemble
+
+    runs = [(s, tmp_path / f"run{s}", {"status": "ok", "iou_mean": 0.6 + 0.01 * s, "rmse_h_global_m": 0.004,
+                                       "area_excess_pct": 1.0, "train_time_s": 10.0}) for s in range(5)]
+    scored = []
+
+    def fake_evaluate(run_dirs, out_dir, draw_figures=True):
+        scored.append(([p.name for p in run_dirs], out_dir.relative_to(tmp_path).as_posix()))
+        return {"iou_mean": 0.7, "iou_mean_majority": 0.71, "rmse_h_global_m": 0.003, "area_excess_pct": 2.0,
+                "train_time_s_total": 20.0}
+
+    monkeypatch.setattr(ensemble, "evaluate", fake_evaluate)
+    rows = ensembles.ensemble_rows(runs, [1, 2], tmp_path)
+    assert list(rows.k) == [1] * 5 + [2] * 2 and list(rows.seeds) == ["0", "1", "2", "3", "4", "0-1", "2-3"]
+    assert rows.iou_mean.iloc[3] == pytest.approx(0.63) and rows.iou_mean_majority.iloc[3] == pytest.approx(0.63)
+    assert rows.train_time_s_total.iloc[0] == 10.0 and rows.iou_mean.iloc[5] == 0.7
+    assert scored == [(["run0", "run1"], "k2/0-1"), (["run2", "run3"], "k2/2-3")]
