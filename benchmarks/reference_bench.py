@@ -44,11 +44,13 @@ def _settings(mode: str, **over):
 
 
 def _scene(case: str):
-    from omegaconf import OmegaConf
+    from hydra import compose, initialize_config_dir
 
     from avalanche_pinn.scenes.scene2d import build_scene2d
 
-    return build_scene2d(OmegaConf.load(ROOT / f"conf/case/{case}.yaml").case)
+    # composed, not read: a case file states only what differs from its base (conf/case/base/)
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        return build_scene2d(compose("reference", [f"case={case}"]).case)
 
 
 def run_one(spec: dict) -> dict:

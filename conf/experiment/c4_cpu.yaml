@@ -20,7 +20,7 @@ data:
 trainer:
   epochs: 3000
   # no L-BFGS stage: on a fixed point set it cut the loss 10x and the mean IoU from 0.60 to 0.31 in 500 steps
-  # (make bench, benchmarks/results/c4_error_vs_time.csv) -- it overfits the collocation points
+  # (make bench, results/c4/c4_error_vs_time.csv) -- it overfits the collocation points
   lbfgs_steps: 0
   val_every: 250
 loss:

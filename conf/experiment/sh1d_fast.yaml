@@ -2,7 +2,7 @@
 # Our fast 1D coupled configuration (python train.py experiment=sh1d_fast): the paper's network (5 x 64 tanh) with
 # the initial pile built into the output (exact t = 0, no IC loss), forward-mode derivatives compiled, a short Adam
 # stage, then L-BFGS on fresh collocation points every 500 steps.
-# Measured against the paper-faithful run in `make bench` (benchmarks/results/sh1d_time_to_accuracy.csv).
+# Measured against the paper-faithful run in `make bench` (results/sh1d/sh1d_time_to_accuracy.csv).
 defaults:
   - override /case: sh1d_coupled
 case:
@@ -26,7 +26,7 @@ optim:
   lbfgs_resample_every: 500
 physics:
   derivatives: forward
-  # ~10 s to compile, then each step ~1.7x faster (benchmarks/results/derivatives.csv)
+  # ~10 s to compile, then each step ~1.7x faster (results/derivatives/derivatives.csv)
   compile: true
 model:
   # h = (1 - tau) h0 + tau N_h, u = tau N_u with tau = 1 - exp(-t / 0.2): the parabolic pile and its kinks at
