@@ -14,6 +14,7 @@ calibrate:
   n_walkers: 24
   n_steps: 900
   n_burn: 300
+  profile_points: 61
   twins:
     n_trials: 20
     seed: 0

@@ -2,7 +2,8 @@
 (scikit-learn, Matern 5/2 with a length per parameter) per retained component.
 
 The GP's own predictive variance is rescaled per component so that its leave-one-out standardised residuals have
-unit mean square (never shrunk below the GP's own): that variance enters the likelihood, so an imperfect emulator
+unit mean square (never shrunk below the GP's own), and floored at the component's leave-one-out mean square
+error: that variance enters the likelihood, so an imperfect emulator
 widens the posterior instead of making it over-confident. The variance left outside the retained components
 (tau^2 per value) is added to the noise of the orthogonal complement.
 """
@@ -58,7 +59,9 @@ class Emulator:
         var = np.maximum(var, 1e-12 * (self.amp[:, None] + self.nugget[:, None]))
         mean = (mu * self.y_std[:, None] + self.y_mean[:, None]).T
         var = (var * (self.y_std**2 * self.var_scale)[:, None]).T
-        return mean, var
+        # never below the component's leave-one-out mean square error: near the design points the GP's variance
+        # shrinks to its nugget, while its error between them is what LOO measures (matters with exact data)
+        return mean, np.maximum(var, self.loo_rmse_components[None, :] ** 2)
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
         """Emulated whitened outputs (b, m)."""

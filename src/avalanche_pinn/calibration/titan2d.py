@@ -54,7 +54,9 @@ def run(out: Path, bounds: tuple, n_design: int, cache_dir: str | None, workers:
                      "delta_estimate_deg": s["estimate"], "delta_q05_deg": s["interval_90"][0],
                      "delta_q95_deg": s["interval_90"][1], "identifiable": s["identifiable"],
                      "area_at_estimate_m2": m["fitted"][0], "area_design_max_m2": rep["design_max"]["wetted_area"],
-                     "area_misfit_sigma": m["rms_whitened"], "crb_width_90_deg": s.get("crb_width_90"),
+                     "area_misfit_sigma": m["rms_whitened"],
+                     # within 2 sigma at the estimate: the area is reproduced; else the closest the solver gets
+                     "reached": bool(m["rms_whitened"] <= 2.0), "crb_width_90_deg": s.get("crb_width_90"),
                      "solver_runs": rep["cost"]["solver_runs"], "wall_s": time.perf_counter() - t0,
                      "bounds_deg": f"{bounds[0]}-{bounds[1]}"})
     cols = list(rows[0].keys())
