@@ -93,7 +93,7 @@ def _reference_fields() -> dict[str, tuple[bool, bool]]:
     return out
 
 
-def network_bytes(width: int, depth: int, n_points: int, n_inputs: int = 3, n_outputs: int = 3,
+def network_bytes(width: float, depth: float, n_points: float, n_inputs: int = 3, n_outputs: int = 3,
                   lbfgs_history: int = 0) -> float:
     """A lower bound on a training run's memory (bytes): parameters with their gradient and Adam state, L-BFGS's
     curvature pairs, and the activations of every point through every layer for the residual's derivatives."""
@@ -112,25 +112,27 @@ def check_sizes(c: dict, reference_only: bool = False) -> None:
         if case.get("kind") in ("pile2d", "strip2d") and _is_number(ref.get("dx")) and ref["dx"] > 0:
             nx = (float(case["x_max"]) - float(case["x_min"])) / ref["dx"]
             ny = (float(case["y_max"]) - float(case["y_min"])) / ref["dx"]
-            n_t = int(ref.get("n_snapshots") or 2) + len(case.get("profile_times_s") or []) \
+            n_t = float(ref.get("n_snapshots") or 2) + len(case.get("profile_times_s") or []) \
                 + len(case.get("contour_times_s") or []) + len(ref.get("snapshot_times") or [])
-            check_size(f"reference.dx={ref['dx']}: a {nx:.0f} x {ny:.0f} grid with {n_t} snapshots",
-                       grid_bytes((nx + 4) * (ny + 4), n_t, 3), "a larger reference.dx")
+            check_size(f"reference.dx={ref['dx']} over the domain (case.x_min/x_max, case.y_min/y_max): a {nx:.4g} x "
+                       f"{ny:.4g} grid with {n_t:.4g} snapshots (reference.n_snapshots and the case's times)", grid_bytes((nx + 4) * (ny + 4), n_t, 3),
+                       "a larger reference.dx or a smaller domain")
         elif case.get("kind") == "sh1d" and _is_number(ref.get("dx_1d")) and ref["dx_1d"] > 0:
             nx = (float(case["x_max"]) - float(case["x_min"])) / ref["dx_1d"]
-            n_t = int(ref.get("n_snapshots") or 2) + len(ref.get("snapshot_times") or [])
-            check_size(f"reference.dx_1d={ref['dx_1d']}: {nx:.0f} cells with {n_t} snapshots",
-                       grid_bytes(nx + 4, n_t, 2), "a larger reference.dx_1d")
+            n_t = float(ref.get("n_snapshots") or 2) + len(ref.get("snapshot_times") or [])
+            check_size(f"reference.dx_1d={ref['dx_1d']} over case.x_min/x_max: {nx:.4g} cells with {n_t:.4g} snapshots (reference.n_snapshots)",
+                       grid_bytes(nx + 4, n_t, 2), "a larger reference.dx_1d or a smaller domain")
         if reference_only:
             return
         model, data = c.get("model", {}), c.get("data", {})
         width, depth = model.get("width"), model.get("depth")
         if _is_number(width) and _is_number(depth):
-            n_points = sum(int(data.get(k) or 0) for k in ("n_collocation", "n_ic", "n_bc") if _is_number(data.get(k)))
+            n_points = sum(float(data.get(k) or 0) for k in ("n_collocation", "n_ic", "n_bc") if _is_number(data.get(k)))
             history = int(c.get("optim", {}).get("lbfgs_history") or 0) if int(c.get("trainer", {}).get(
                 "lbfgs_steps") or 0) > 0 else 0
-            check_size(f"model.width={width} x model.depth={depth} on {n_points} points",
-                       network_bytes(int(width), int(depth), n_points, lbfgs_history=history),
+            check_size(f"model.width={width:g} x model.depth={depth:g} on {n_points:.4g} points (data.n_collocation "
+                       "+ n_ic + n_bc)",
+                       network_bytes(float(width), float(depth), n_points, lbfgs_history=history),
                        "a smaller model.width / model.depth or fewer data.n_collocation points")
     except ValueError as err:
         raise ConfigError(str(err)) from None

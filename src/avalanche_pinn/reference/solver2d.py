@@ -142,9 +142,11 @@ class Grid2D:
         nx = max(1, int(round((scene.x_max - scene.x_min) / dx)))
         ny = max(1, int(round((scene.y_max - scene.y_min) / dx)))
         if nx < 5 or ny < 5:
-            raise ValueError(f"reference.dx={dx} gives a {nx} x {ny} grid; need at least 5 cells per direction")
-        check_size(f"reference.dx={dx}: the {nx} x {ny} grid with {n_snapshots} snapshots",
-                   grid_bytes((nx + 4) * (ny + 4), n_snapshots, 3), "a larger reference.dx or fewer snapshots")
+            raise ValueError(f"reference.dx={dx} gives a {nx} x {ny} grid over the domain (case.x_min/x_max, "
+                             "case.y_min/y_max); need at least 5 cells per direction")
+        check_size(f"reference.dx={dx} over the domain (case.x_min/x_max, case.y_min/y_max): the {nx} x {ny} grid "
+                   f"with {n_snapshots} snapshots", grid_bytes((nx + 4) * (ny + 4), n_snapshots, 3),
+                   "a larger reference.dx, fewer snapshots or a smaller domain")
         return cls(scene.x_min, scene.x_max, scene.y_min, scene.y_max, nx, ny)
 
 

@@ -162,7 +162,8 @@ class Scene2D:
         checks.number("y_c_m", self.y_c)
         if not (self.x_max > self.x_min and self.y_max > self.y_min):
             raise ValueError(
-                f"empty domain: x in [{self.x_min}, {self.x_max}], y in [{self.y_min}, {self.y_max}]"
+                f"empty domain: case.x_min={self.x_min} must be < case.x_max={self.x_max} and case.y_min={self.y_min} "
+                f"< case.y_max={self.y_max}"
             )
         for label, ang in (("zeta_deg", self.zeta), ("delta_deg", self.delta), ("phi_deg", self.phi)):
             if not (math.isfinite(ang) and 0.0 <= ang < math.pi / 2):
@@ -176,14 +177,15 @@ class Scene2D:
             )
             if not inside:
                 raise ValueError(
-                    f"pile (centre ({self.x_c}, {self.y_c}) m, R0={self.R0} m) lies outside the domain "
-                    f"x in [{self.x_min}, {self.x_max}], y in [{self.y_min}, {self.y_max}]"
+                    f"the pile (case.x_c_m={self.x_c}, case.y_c_m={self.y_c}, case.R0_m={self.R0}) lies outside the "
+                    f"domain case.x_min/x_max = [{self.x_min}, {self.x_max}], case.y_min/y_max = [{self.y_min}, "
+                    f"{self.y_max}] m"
                 )
         else:
             if not (self.x_c - self.R0 >= self.x_min and self.x_c + self.R0 <= self.x_max):
                 raise ValueError(
-                    f"ridge (centre x={self.x_c} m, half-width {self.R0} m) lies outside the domain "
-                    f"x in [{self.x_min}, {self.x_max}]"
+                    f"the ridge (case.x_c_m={self.x_c}, case.half_width_m={self.R0}) lies outside the domain "
+                    f"case.x_min/x_max = [{self.x_min}, {self.x_max}] m"
                 )
         for label, times in (("profile_times_s", self.profile_times), ("contour_times_s", self.contour_times)):
             for t in times:
