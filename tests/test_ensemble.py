@@ -162,3 +162,23 @@ def test_a_failed_rerun_leaves_no_metrics_beside_new_files(tmp_path, tiny_c4, mo
     with pytest.raises(RuntimeError):
         ensemble.evaluate(runs, out)
     assert (out / "fields.npz").is_file() and not (out / "metrics.json").exists()
+
+
+def test_out_over_another_runs_results_is_refused_unless_forced(tmp_path, tiny_c4, capsys):
+    cfg, ref = tiny_c4
+    members = [_fake_run(tmp_path / f"m{k}", cfg, _reference_fields(ref, f)) for k, f in enumerate((0.9, 1.1))]
+    finished = _fake_run(tmp_path / "finished", cfg, _reference_fields(ref, 1.0), iou=0.77)
+    before = {p.name: p.read_bytes() for p in finished.iterdir() if p.is_file()}
+    args = [str(m) for m in members] + ["--out", str(finished), "--no-figures"]
+    assert ensemble.main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "--force" in err and len(err.splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in finished.iterdir() if p.is_file()} == before  # untouched
+    out = tmp_path / "ens"
+    assert ensemble.main([str(m) for m in members] + ["--out", str(out), "--no-figures"]) == 0
+    # the same members again into their own earlier ensemble: allowed; other members: refused
+    assert ensemble.main([str(m) for m in members] + ["--out", str(out), "--no-figures"]) == 0
+    third = _fake_run(tmp_path / "m2", cfg, _reference_fields(ref, 1.0))
+    assert ensemble.main([str(members[0]), str(third), "--out", str(out), "--no-figures"]) == 2
+    assert ensemble.main(args + ["--force"]) == 0
+    assert json.loads((finished / "metrics.json").read_text())["kind"] == "ensemble"

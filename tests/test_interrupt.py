@@ -116,3 +116,59 @@ def test_ctrl_c_at_any_moment_resumes_bit_identically(tmp_path):
         assert after["status"] == "ok"
         for key in ("rmse_h_mean", "rmse_u_mean", "rmse_u_wet_mean"):
             assert after[key] == reference[key], (delay, key)
+
+
+# ------------------------------------------------------------------ a run never loses or contradicts another's
+def _train_py(run_dir, extra=()):
+    return subprocess.run([sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", *BASE, *extra],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+
+
+def test_a_corrupt_checkpoint_is_one_line_and_the_run_says_failed(tmp_path):
+    run_dir = tmp_path / "run"
+    (run_dir / "checkpoints").mkdir(parents=True)
+    (run_dir / "checkpoints" / "last.ckpt").write_bytes(b"PK\x03\x04 truncated by a full disk")
+    (run_dir / "metrics.json").write_text(json.dumps({"case": "sh1d_coupled", "status": "running"}))  # a killed run
+    out = _train_py(run_dir, ["ckpt_path=last"])
+    assert out.returncode == 1 and "Traceback" not in out.stderr
+    last = out.stderr.strip().splitlines()[-1]
+    assert last.startswith("error: run failed: cannot resume from") and "unreadable" in last
+    metrics = json.loads((run_dir / "metrics.json").read_text())
+    assert metrics["status"] == "failed" and "unreadable" in metrics["reason"]  # was "running" for good
+
+
+def test_a_second_run_into_a_held_folder_refuses(tmp_path):
+    from avalanche_pinn.io import RunLock
+
+    run_dir = tmp_path / "run"
+    with RunLock(run_dir):  # a run in progress holds it
+        out = _train_py(run_dir)
+    assert out.returncode == 2 and "Traceback" not in out.stderr
+    assert "in use by another run" in out.stderr.strip().splitlines()[-1]
+    assert not (run_dir / "metrics.json").exists() and not (run_dir / "checkpoints").exists()
+
+
+def test_a_fresh_run_refuses_a_folder_holding_results(tmp_path):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    (run_dir / "metrics.json").write_text('{"case": "sh1d_coupled", "status": "ok", "rmse_h_mean": 0.001}\n')
+    before = (run_dir / "metrics.json").read_bytes()
+    out = _train_py(run_dir)
+    assert out.returncode == 2 and "already holds a run's results" in out.stderr.strip().splitlines()[-1]
+    assert (run_dir / "metrics.json").read_bytes() == before
+
+
+def test_any_exception_ends_as_failed_with_its_reason(tmp_path, monkeypatch):
+    from avalanche_pinn import pipeline
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("figure backend exploded")
+
+    monkeypatch.setattr(pipeline, "evaluate_1d", broken)
+    cfg = compose([*BASE, "trainer.epochs=20"])
+    with pytest.raises(pipeline.RunError, match="figure backend exploded"):
+        train(cfg, tmp_path / "run")
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics == {"case": "sh1d_coupled", "status": "failed",
+                       "reason": "RuntimeError: figure backend exploded"}
+    assert "Traceback" in (tmp_path / "run" / "traceback.txt").read_text()

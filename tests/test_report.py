@@ -257,3 +257,27 @@ def test_no_selection_without_seeds_or_holdout_loss(tmp_path):
     write_job(sweep, 1, ["seed=1"], ok_2d(0.002, 0.6))
     report.aggregate(sweep, figures=False)
     assert not (sweep / report.SELECTED).exists()
+
+
+def test_a_single_run_folder_is_refused_and_its_summary_kept(tmp_path, capsys):
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    OmegaConf.save(OmegaConf.create({"case": {"name": "c4"}}), run / ".hydra" / "config.yaml")
+    (run / "metrics.json").write_text(json.dumps({"case": "c4", "status": "ok", "iou_mean": 0.7}))
+    (run / "summary.csv").write_text("case,mean_iou_pct\nc4,70.0\n")
+    assert report.main([str(run)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "single run" in err and len(err.splitlines()) == 1
+    assert (run / "summary.csv").read_text() == "case,mean_iou_pct\nc4,70.0\n"  # was an empty table
+    assert not (run / "figures").exists()
+
+
+def test_the_sweep_ends_with_its_summary_lines(tmp_path):
+    sweep = tmp_path / "sweep"
+    make_grid_sweep_with_failures(sweep)
+    frame = report.aggregate(sweep, figures=False)
+    lines = report.summary_lines(sweep, frame)
+    assert 3 <= len(lines) <= 6
+    assert lines[0].startswith(f"summary: {sweep / 'summary.csv'} (")
+    assert any("(paper 4.30e-02)" in line for line in lines)
+    assert lines[-1] == f"  TensorBoard: tensorboard --logdir {sweep}"

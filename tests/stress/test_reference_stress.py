@@ -76,9 +76,8 @@ def check_2d(r, label=""):
     assert np.isfinite(r.h).all() and np.isfinite(r.u).all() and np.isfinite(r.v).all(), label
     assert r.h.min() >= 0.0, label
     d = r.diagnostics
-    for k, col in d.items():
-        if k not in ("centroid_x", "runout", "rear_x"):  # NaN by definition once everything has left
-            assert np.isfinite(col).all(), (label, k)
+    for k, col in d.items():  # runout, rear_x and centroid_x too, also once everything has left
+        assert np.isfinite(col).all(), (label, k)
     v0 = r.stats["volume_initial_m3"]
     assert v0 > 0
     assert np.max(np.abs(d["volume"] + d["outflow"] - v0)) <= VOLUME_TOL * v0, label
@@ -140,6 +139,20 @@ def test_2d_positive_finite_conservative_under_stress(name):
     if scene_over.get("zeta_deg", 15.0) > scene_over.get("delta_deg", 28.0) and scene_over.get("zeta_deg", 15.0) > 0:
         # accelerating: still moving at t_max (mean speed of what is left in the domain > 0)
         assert not r.stats["stationary_at_end"] and r.diagnostics["mean_speed"][-1] > 0.0, name
+
+
+def test_2d_steep_slope_empties_the_domain_with_finite_diagnostics():
+    """At 60 deg the pile leaves through the downslope boundary: the rows after it has gone keep finite runout,
+    rear_x and centroid_x (the domain's downslope edge), as the diagnostics promise."""
+    scene = pile(zeta_deg=60.0, t_max=1.0)
+    r = solve_2d(scene, ref(dx=0.02, diag_dt=0.02))
+    check_2d(r, "60 deg")
+    d = r.diagnostics
+    gone = d["wetted_area"] == 0
+    assert gone.any() and d["outflow"][-1] > 0.99 * r.stats["volume_initial_m3"]
+    for key in ("runout", "rear_x", "centroid_x"):  # inside the domain, defined from what is left
+        assert ((d[key] >= scene.x_min) & (d[key] <= scene.x_max + 1e-12)).all(), key
+    assert d["runout"][-1] == pytest.approx(scene.x_max) and d["rear_x"][-1] == pytest.approx(scene.x_max)
 
 
 def test_2d_frictionless_pile_accelerates_at_g_sin_zeta():
