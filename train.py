@@ -4,12 +4,11 @@
     python train.py case=sh1d_coupled                # the paper's settings for the coupled 1D case (20k epochs)
     python train.py case=c4 experiment=c4_cpu        # any case / preset; plain `case=X` runs the paper's settings
 
-A plain `python train.py` (no case= and no experiment= on the command line) runs experiment=sh1d_fast and says so:
+A plain `python train.py` (no override on the command line but hydra.* ones) runs experiment=sh1d_fast and says so:
 the paper's 20,000-epoch run takes ~37 min on 2 cores. Bad input: one line on stderr, exit status 2, no run folder
 left behind. A finished run prints its folder, its headline metrics beside the paper's bar, the figures folder and
 the TensorBoard command.
 """
-import re
 import shutil
 import sys
 from pathlib import Path
@@ -26,7 +25,6 @@ from omegaconf import DictConfig
 
 DEFAULT_PRESET = "experiment=sh1d_fast"
 PAPER_HINT = "the paper's settings: python train.py case=sh1d_coupled"
-_SCENE_OR_PRESET = re.compile(r"^[+~]*(case|experiment)([/=@]|$)")
 # what Hydra writes into a single run's folder before train() starts; a folder holding nothing else is removed
 # after a config error
 HYDRA_ONLY = {".hydra", "train.log", ".run.lock"}
@@ -93,12 +91,14 @@ def main(cfg: DictConfig) -> float | None:
 
 
 def _default_preset(argv: list[str]) -> list[str]:
-    """argv with the fast preset added when it names neither a case nor a preset (plain `python train.py`)."""
+    """argv with the fast preset added to a plain `python train.py` (no override of the run's config; Hydra's own
+    hydra.* settings such as hydra.run.dir do not count). Any other command line composes as written: `python
+    train.py trainer.epochs=100` is the paper's settings with 100 epochs, and sweeps are never changed."""
     args = argv[1:]
-    if any(_SCENE_OR_PRESET.match(a) for a in args) or any(a in ("-h", "--help", "--hydra-help") for a in args):
+    if any(not a.startswith("hydra.") for a in args):
         return argv
-    print(f"no case= or experiment= given: running {DEFAULT_PRESET} (the coupled 1D case, minutes on a CPU); "
-          f"{PAPER_HINT}", file=sys.stderr)
+    print(f"no overrides given: running {DEFAULT_PRESET} (the coupled 1D case, minutes on a CPU); {PAPER_HINT}",
+          file=sys.stderr)
     return [*argv, DEFAULT_PRESET]
 
 

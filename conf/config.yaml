@@ -1,7 +1,7 @@
 # Primary config of train.py. Groups are composed in this order; a case file (@package _global_) may set the
 # paper's per-scene defaults for model/data/trainer, and an experiment preset overrides a few keys on top.
-# `python train.py` with neither case= nor experiment= on its command line runs experiment=sh1d_fast (train.py adds
-# it and says so: minutes on a CPU); `python train.py case=sh1d_coupled` is the paper's 20,000-epoch run.
+# A plain `python train.py` (no overrides but hydra.*) runs experiment=sh1d_fast (train.py adds it and says so:
+# minutes on a CPU); `python train.py case=sh1d_coupled` is the paper's 20,000-epoch run.
 defaults:
   - _self_
   - model: mlp

@@ -58,8 +58,11 @@ def test_a_plain_train_py_runs_the_fast_preset(capsys):
     import train
 
     assert train._default_preset(["train.py"]) == ["train.py", "experiment=sh1d_fast"]
+    assert train._default_preset(["train.py", "hydra.run.dir=x"]) == ["train.py", "hydra.run.dir=x",
+                                                                      "experiment=sh1d_fast"]
     assert "case=sh1d_coupled" in capsys.readouterr().err  # the paper's settings, named
-    for argv in (["train.py", "case=c4"], ["train.py", "experiment=c4_cpu"], ["train.py", "-m", "+experiment/hp_1d=lr"]):
+    for argv in (["train.py", "case=c4"], ["train.py", "experiment=c4_cpu"], ["train.py", "trainer.epochs=5"],
+                 ["train.py", "-m", "seed=0,1"]):
         assert train._default_preset(argv) == argv
 
 

@@ -115,13 +115,14 @@ def check_sizes(c: dict, reference_only: bool = False) -> None:
             n_t = float(ref.get("n_snapshots") or 2) + len(case.get("profile_times_s") or []) \
                 + len(case.get("contour_times_s") or []) + len(ref.get("snapshot_times") or [])
             check_size(f"reference.dx={ref['dx']} over the domain (case.x_min/x_max, case.y_min/y_max): a {nx:.4g} x "
-                       f"{ny:.4g} grid with {n_t:.4g} snapshots (reference.n_snapshots and the case's times)", grid_bytes((nx + 4) * (ny + 4), n_t, 3),
-                       "a larger reference.dx or a smaller domain")
+                       f"{ny:.4g} grid with {n_t:.4g} snapshots (reference.n_snapshots and the case's times)",
+                       grid_bytes((nx + 4) * (ny + 4), n_t, 3), "a larger reference.dx or a smaller domain")
         elif case.get("kind") == "sh1d" and _is_number(ref.get("dx_1d")) and ref["dx_1d"] > 0:
             nx = (float(case["x_max"]) - float(case["x_min"])) / ref["dx_1d"]
             n_t = float(ref.get("n_snapshots") or 2) + len(ref.get("snapshot_times") or [])
-            check_size(f"reference.dx_1d={ref['dx_1d']} over case.x_min/x_max: {nx:.4g} cells with {n_t:.4g} snapshots (reference.n_snapshots)",
-                       grid_bytes(nx + 4, n_t, 2), "a larger reference.dx_1d or a smaller domain")
+            check_size(f"reference.dx_1d={ref['dx_1d']} over case.x_min/x_max: {nx:.4g} cells with {n_t:.4g} "
+                       "snapshots (reference.n_snapshots)", grid_bytes(nx + 4, n_t, 2),
+                       "a larger reference.dx_1d or a smaller domain")
         if reference_only:
             return
         model, data = c.get("model", {}), c.get("data", {})
