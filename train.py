@@ -90,6 +90,29 @@ def main(cfg: DictConfig) -> float | None:
     return metrics.get(cfg.get("objective") or "rmse_h_mean")
 
 
+def _explicit_run_dir_problem(argv: list[str]) -> str | None:
+    """A hydra.run.dir given on the command line that another run holds, or that holds results a fresh run would
+    overwrite: refused before Hydra rewrites its .hydra/ record (train() checks the same again under the lock)."""
+    from avalanche_pinn.io import RunFolderError, check_run_folder, held_by_another_run
+
+    if any(a in ("-m", "--multirun") for a in argv):
+        return None
+    given = [a.split("=", 1)[1] for a in argv if a.startswith("hydra.run.dir=")]
+    if not given or "${" in given[-1]:
+        return None
+    run_dir = Path(given[-1])
+    if held_by_another_run(run_dir):
+        return (f"run folder {run_dir} is in use by another run (its lock {run_dir / '.run.lock'} is held); choose "
+                "another hydra.run.dir or wait for it to end")
+    value = {a.split("=", 1)[0].lstrip("+"): a.split("=", 1)[1] for a in argv if "=" in a}
+    try:
+        check_run_folder(run_dir, resuming=value.get("ckpt_path", "null") not in ("null", "None", ""),
+                         overwrite=value.get("overwrite", "false").lower() == "true")
+    except RunFolderError as err:
+        return str(err)
+    return None
+
+
 def _default_preset(argv: list[str]) -> list[str]:
     """argv with the fast preset added to a plain `python train.py` (no override of the run's config; Hydra's own
     hydra.* settings such as hydra.run.dir do not count). Any other command line composes as written: `python
@@ -105,7 +128,7 @@ def _default_preset(argv: list[str]) -> list[str]:
 if __name__ == "__main__":
     from avalanche_pinn.io import check_output_argv
 
-    problem = check_output_argv(sys.argv[1:], "outputs")
+    problem = check_output_argv(sys.argv[1:], "outputs") or _explicit_run_dir_problem(sys.argv[1:])
     if problem:  # before Hydra, whose own failure to create the folder is a traceback
         print(f"error: {problem}", file=sys.stderr)
         sys.exit(2)

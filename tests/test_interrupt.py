@@ -146,6 +146,7 @@ def test_a_second_run_into_a_held_folder_refuses(tmp_path):
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert "in use by another run" in out.stderr.strip().splitlines()[-1]
     assert not (run_dir / "metrics.json").exists() and not (run_dir / "checkpoints").exists()
+    assert not (run_dir / ".hydra").exists()  # refused before Hydra records its config there
 
 
 def test_a_fresh_run_refuses_a_folder_holding_results(tmp_path):
@@ -156,6 +157,7 @@ def test_a_fresh_run_refuses_a_folder_holding_results(tmp_path):
     out = _train_py(run_dir)
     assert out.returncode == 2 and "already holds a run's results" in out.stderr.strip().splitlines()[-1]
     assert (run_dir / "metrics.json").read_bytes() == before
+    assert not (run_dir / ".hydra").exists()
 
 
 def test_any_exception_ends_as_failed_with_its_reason(tmp_path, monkeypatch):

@@ -150,3 +150,35 @@ def check_output_argv(argv: list[str], default: str) -> str | None:
         folder = folder.split("${", 1)[0] or "."
     reason = unwritable_reason(folder if folder is not None else default)
     return None if reason is None else f"cannot write the run folder {folder or default}: {reason}"
+
+
+RESULT_FILES = ("metrics.json", "fields.npz", "summary.csv", "time_series.csv", "loss_history.csv")
+
+
+def check_run_folder(run_dir: Path, resuming: bool, overwrite: bool) -> None:
+    """A fresh run refuses a folder that holds another run's results (or a resumable checkpoint): they would be
+    overwritten piecemeal, leaving a folder whose files contradict each other. Resuming (ckpt_path) continues the
+    folder's own run; `overwrite=true` says the old results may go."""
+    if resuming or overwrite or not run_dir.is_dir():
+        return
+    found = [name for name in RESULT_FILES if (run_dir / name).exists()]
+    if (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir()):
+        found.append("checkpoints/")
+    if found:
+        raise RunFolderError(f"run folder {run_dir} already holds a run's results ({', '.join(found)}): choose another "
+                             "hydra.run.dir, resume it with ckpt_path=last, or pass overwrite=true to replace them")
+
+
+def held_by_another_run(run_dir: str | os.PathLike) -> bool:
+    """True when a run holds run_dir's lock now (checked without creating anything)."""
+    path = Path(run_dir) / RunLock.NAME
+    if not path.is_file():
+        return False
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
+    return False

@@ -25,7 +25,7 @@ from lightning.pytorch.plugins.io import TorchCheckpointIO
 from omegaconf import DictConfig, OmegaConf
 
 from . import io
-from .io import RunError, RunFolderError, RunLock  # noqa: F401  (entry points catch these)
+from .io import RunError, RunFolderError, RunLock, check_run_folder  # noqa: F401  (entry points catch these)
 from .allocator import keep_freed_memory
 from .config import ConfigError, validate
 from .data.datamodule import PointsDataModule
@@ -36,7 +36,7 @@ from .evaluation import evaluate2d, figures2d
 from .evaluation.evaluate1d import Evaluator1D, Grid1D, error_metrics, predict_fields
 from .evaluation.evaluate2d import Evaluator2D
 from .reference.api import load_or_compute
-from .scenes.geometry import LabelRegion
+from .models.formulations import build_formulation
 from .models.pinn_module import NonFiniteLossError, PINNModule
 from .provenance import provenance
 from .scenes import build_scene
@@ -208,19 +208,21 @@ def load_init_weights(module: PINNModule, path: str) -> None:
 def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_epoch: int = 1000) -> PointsDataModule:
     """The run's point sampler, as configured (collocation region, time distribution, volume quadrature)."""
     outputs = getattr(scene, "outputs", ("h", "u", "v"))
-    lagrangian = cfg.model.get("frame", "eulerian") == "lagrangian"  # labels only: no IC, BC or volume points
+    formulation = build_formulation(scene, cfg.model, cfg.physics, cfg.loss)
+    labels = formulation.label_region()  # the flow map: labels only, no IC, BC or volume points
+    lagrangian = labels is not None
     datamodule = PointsDataModule(
         scene, int(cfg.data.n_collocation), int(cfg.data.n_ic), int(cfg.data.n_bc), seed=int(cfg.seed),
         resample_every=int(cfg.data.resample_every), time_distribution=str(cfg.data.time_distribution),
-        log_time_scale=float(cfg.data.get("log_time_scale", 0.01)),
+        log_time_scale=float(cfg.data.log_time_scale),
         beta_a=float(cfg.data.beta_a), beta_b=float(cfg.data.beta_b),
         steps_per_epoch=steps_per_epoch,
-        n_ic_needed=float(cfg.loss.w_ic) > 0 and not cfg.model.get("hard_ic", False),  # hard IC: no IC points
+        n_ic_needed=float(cfg.loss.w_ic) > 0 and not formulation.hard_ic,  # hard IC: no IC points
         # the 1D BC constrains h only, so a scene without an h output has no BC term
         n_bc_needed=float(cfg.loss.w_bc) > 0 and "h" in outputs and not lagrangian, observations=observations,
     )
     if lagrangian:
-        datamodule.labels = LabelRegion(scene, float(cfg.model.hard_ic_edge_width) if scene.kind == "pile2d" else 0.0)
+        datamodule.labels = labels
     elif scene.dimension == 2 and cfg.data.collocation_region != "domain":
         margin = float(cfg.data.envelope_margin_m)
         datamodule.envelope = (SpaceTimeEnvelope.from_reference(reference, scene.wet_threshold, margin)
@@ -228,10 +230,10 @@ def build_datamodule(cfg: DictConfig, scene, reference, observations, steps_per_
         datamodule.envelope_fraction = float(cfg.data.envelope_fraction)
         log.info("collocation envelope covers %.1f %% of space-time", 100 * datamodule.envelope.fraction())
     datamodule.ic_focus_fraction = float(cfg.data.ic_focus_fraction)
-    datamodule.residual_pool = int(cfg.data.get("residual_pool", 0))
-    datamodule.residual_k = float(cfg.data.get("residual_k", 1.0))
-    datamodule.residual_c = float(cfg.data.get("residual_c", 1.0))
-    if scene.dimension == 2 and float(cfg.loss.get("w_volume", 0.0)) > 0 and not lagrangian:
+    datamodule.residual_pool = int(cfg.data.residual_pool)
+    datamodule.residual_k = float(cfg.data.residual_k)
+    datamodule.residual_c = float(cfg.data.residual_c)
+    if scene.dimension == 2 and float(cfg.loss.w_volume) > 0 and not lagrangian:
         datamodule.volume_times = int(cfg.data.volume_times)
         datamodule.volume_grid = tuple(int(n) for n in cfg.data.volume_grid)
     return datamodule
@@ -299,23 +301,6 @@ def _observations(scene, cfg, reference):
     except ValueError as err:  # a bad observations file: one line naming the file and row
         raise ConfigError(str(err)) from None
     return (table if len(table) else None), info
-
-
-RESULT_FILES = ("metrics.json", "fields.npz", "summary.csv", "time_series.csv", "loss_history.csv")
-
-
-def check_run_folder(run_dir: Path, resuming: bool, overwrite: bool) -> None:
-    """A fresh run refuses a folder that holds another run's results (or a resumable checkpoint): they would be
-    overwritten piecemeal, leaving a folder whose files contradict each other. Resuming (ckpt_path) continues the
-    folder's own run; `overwrite=true` says the old results may go."""
-    if resuming or overwrite or not run_dir.is_dir():
-        return
-    found = [name for name in RESULT_FILES if (run_dir / name).exists()]
-    if (run_dir / "checkpoints").is_dir() and any((run_dir / "checkpoints").iterdir()):
-        found.append("checkpoints/")
-    if found:
-        raise RunFolderError(f"run folder {run_dir} already holds a run's results ({', '.join(found)}): choose another "
-                             "hydra.run.dir, resume it with ckpt_path=last, or pass overwrite=true to replace them")
 
 
 def read_checkpoint(path: str) -> None:
@@ -395,8 +380,9 @@ def _train_locked(cfg: DictConfig, run_dir: Path, scene, ckpt_dir: Path, ckpt_pa
     adam_steps = int(cfg.trainer.epochs)
     total_steps = adam_steps + int(cfg.trainer.lbfgs_steps)
     datamodule = build_datamodule(cfg, scene, reference, observations, steps_per_epoch=min(total_steps, 1000))
-    evaluator = Evaluator1D(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt)) if scene.dimension == 1 else Evaluator2D(scene, reference)
-    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps, evaluator=evaluator)
+    module = PINNModule(scene, cfg.model, cfg.physics, cfg.loss, cfg.optim, adam_steps)
+    module.evaluator = (Evaluator1D(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt)) if scene.dimension == 1
+                        else Evaluator2D(scene, reference, module.formulation.fields_on_grid))
     module.log_every = int(cfg.trainer.log_every)
     if cfg.get("init_from"):
         load_init_weights(module, str(cfg.init_from))
@@ -533,7 +519,7 @@ def evaluate_1d(module: PINNModule, scene, cfg, run_dir: Path, history: pd.DataF
 def evaluate_2d(module: PINNModule, scene, reference, observations, cfg, run_dir: Path, history, logger) -> dict:
     """Metrics and figures of a 2D run against the reference (on its grid and snapshot times)."""
     net = module.net.eval()
-    pred = evaluate2d.predict_on_grid(net, reference.x, reference.y, reference.t)
+    pred = module.formulation.fields_on_grid(net, reference.x, reference.y, reference.t)
     scalars, series = evaluate2d.compare(pred, reference, scene)
     if module.val_history:  # Appendix B's strip figure: V(t_max)/V0 averaged over the last 10,000 epochs
         window = min(10000, int(module.global_step))  # the key names the window the run actually had
@@ -541,8 +527,8 @@ def evaluate_2d(module: PINNModule, scene, reference, observations, cfg, run_dir
         scalars[f"volume_ratio_last_{window}_steps_mean"] = float(np.mean(recent))
     io.write_npz(run_dir / "fields.npz", x=reference.x, y=reference.y, t=reference.t, **pred)
     io.write_csv(run_dir / "time_series.csv", pd.DataFrame(series))
-    if hasattr(net, "residual_moments_over_time"):  # the Lagrangian frame: the residual integrated over the mass
-        moments = evaluate2d.residual_moments_on_reference(net, reference, module.constants)
+    moments = module.formulation.residual_moments(net, reference.x, reference.y, reference.t)
+    if moments is not None:  # the flow map: the residual integrated over the mass
         io.write_csv(run_dir / "residual_moments.csv", pd.DataFrame(moments))
         scalars["residual_moment_rms_g"] = evaluate2d.residual_moment_rms(moments)
     row = {"case": scene.name, "global_rmse_m": scalars["rmse_h_global_m"], "mean_iou_pct": 100 * scalars["iou_mean"],
