@@ -201,3 +201,11 @@ def test_an_unwritable_run_folder_is_one_line(tmp_path):
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert out.stderr.strip().splitlines() == ["error: cannot write the run folder /etc/passwd/run: /etc/passwd is "
                                                "not a folder"]
+
+
+def test_a_read_only_folder_is_named(tmp_path, monkeypatch):
+    import os
+
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: False if str(p) == str(tmp_path) else real(p, mode))
+    assert io.unwritable_reason(tmp_path / "outputs" / "run") == f"{tmp_path} is not writable"

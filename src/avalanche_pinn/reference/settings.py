@@ -17,12 +17,13 @@ NOT_HASHED = ("cache", "cache_dir", "progress", "wet_box", "threads")
 def _number(key: str, value: Any) -> float:
     """A finite float, or ValueError naming reference.<key> (float('abc') would not say which key)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            value = float(value) if not isinstance(value, (str, bytes)) else float("nan")
+        try:  # numpy scalars; strings (Hydra keeps `abc` a string), booleans and the rest are refused
+            converted = float(value) if not isinstance(value, (str, bytes, bool)) else float("nan")
         except (TypeError, ValueError):
-            value = float("nan")
-        if not math.isfinite(value):
+            converted = float("nan")
+        if not math.isfinite(converted):
             raise ValueError(f"reference.{key} must be a finite number, got {value!r}")
+        value = converted
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"reference.{key} must be a finite number, got {value}")
