@@ -1,8 +1,9 @@
 """One training run, end to end: validate -> scene -> points + module -> Trainer.fit -> evaluate -> write outputs.
 
 Outputs (in the run dir; see README "Output contract"): metrics.json, fields.npz, loss_history.csv, run_info.json,
-figures/*.png, checkpoints/last.ckpt, tb/ (TensorBoard). Everything is written atomically; a failed run writes
-status "failed" with the reason and never "ok".
+figures/*.png, checkpoints/last.ckpt, tb/ (TensorBoard), .run.lock (held for the life of the run) and, after an
+unexpected error, traceback.txt. Everything is written atomically, 0644 under umask 022; a failed run writes status
+"failed" with the reason and never "ok".
 """
 from __future__ import annotations
 
