@@ -12,9 +12,9 @@ defaults:
 calibrate:
   n_design: 64
   n_walkers: 24
-  n_steps: 900
-  n_burn: 300
-  profile_points: 61
+  n_steps: 700
+  n_burn: 200
+  profile_points: 51
   twins:
     n_trials: 20
     seed: 0
