@@ -1,30 +1,34 @@
-"""The study notebooks execute top to bottom (nbclient) on a sweep folder, so they cannot rot: the 1D sensitivity
-notebook on a real smoke run of its preset (shrunk to two jobs), the C4/C2 notebooks on hand-made sweep folders
-shaped like the 2D outputs (2D training is too slow for CI)."""
+"""The notebooks are stored executed (their outputs are what a reader sees on GitHub) and still execute top to bottom
+(nbclient), from committed files only: the comparison across studies reads results/, the fields notebook reads a
+run folder (a hand-made one here; as stored, a tiny run it makes itself: that one is slow)."""
+import json
 import os
-import subprocess
-import sys
 
-import pandas as pd
+import numpy as np
 import pytest
 
 from avalanche_pinn import report
 from conftest import ROOT
-from test_report import make_min_data_sweep, make_repeatability_sweep_2d, ok_2d, write_job, write_multirun
 
 nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 NOTEBOOKS = ROOT / "notebooks"
+EXPECTED = {"c4_approaches_compared", "one_run_fields_1d"}
 
 
-def execute(name, sweep_dir, monkeypatch):
-    """Run notebooks/<name>.ipynb as Jupyter would (working dir notebooks/) on sweep_dir; return its outputs' text."""
-    monkeypatch.setenv("SWEEP_DIR", str(sweep_dir))
-    monkeypatch.setenv("MPLBACKEND", "Agg")
+def execute(name, monkeypatch, **env):
+    """Run notebooks/<name>.ipynb as Jupyter would (working dir notebooks/); return its outputs' text and images."""
+    for key, value in env.items():
+        monkeypatch.setenv(key, str(value))
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's inline backend stores the figures
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=120, kernel_name="python3",
+    client = nbclient.NotebookClient(nb, timeout=240, kernel_name="python3",
                                      resources={"metadata": {"path": str(NOTEBOOKS)}})
     client.execute()
+    return outputs(nb)
+
+
+def outputs(nb):
     texts, images = [], 0
     for cell in nb.cells:
         for out in cell.get("outputs", []):
@@ -33,43 +37,52 @@ def execute(name, sweep_dir, monkeypatch):
     return "\n".join(texts), images
 
 
-def make_transfer_sweep(sweep):
-    sweep.mkdir()
-    write_multirun(sweep, ["experiment=transfer_c4_c2"], params={"transfer.init": "scratch,c4", "seed": "0"})
-    write_job(sweep, 0, ["transfer.init=scratch", "seed=0"], ok_2d(0.003, 0.8, wall=1000.0))
-    write_job(sweep, 1, ["transfer.init=c4", "seed=0"], ok_2d(0.0032, 0.79, wall=60.0))
-    return sweep
+def test_the_notebooks_are_stored_executed_without_errors():
+    assert {p.stem for p in NOTEBOOKS.glob("*.ipynb")} == EXPECTED
+    for name in EXPECTED:
+        nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+        code = [c for c in nb.cells if c.cell_type == "code"]
+        assert code and all(c.execution_count is not None and c.outputs for c in code), name
+        assert [c.execution_count for c in code] == list(range(1, len(code) + 1)), f"{name}: not run top to bottom"
+        assert not any(o.output_type == "error" for c in code for o in c.outputs), name
+        assert outputs(nb)[1] >= 2, f"{name}: its figures are not stored"
+        # committed inputs only: no sibling checkout, no sweep folder
+        source = "\n".join(c.source for c in code)
+        assert "shared" not in source and "multirun" not in source and "find_sweep" not in source, name
 
 
-def test_every_study_has_a_notebook():
-    presets = {"hp_sensitivity_1d", "min_data_c4", "repeatability_c4", "transfer_c4_c2"}
-    assert presets <= {p.stem for p in NOTEBOOKS.glob("*.ipynb")}
-    assert all((ROOT / "conf" / "experiment" / f"{p}.yaml").is_file() for p in presets)
+def test_the_comparison_notebook_executes_on_the_committed_results(monkeypatch):
+    text, images = execute("c4_approaches_compared", monkeypatch)
+    assert "C4 runs from 5 presets" in text and images == 2
+    assert "meets_bar_pct" in text and "first validation at the bar (s)" in text
 
 
-def test_hp_sensitivity_notebook_on_a_smoke_sweep(tmp_path, monkeypatch):
-    sweep = tmp_path / "hp"
-    shrink = ["hp.sweep.smoke.cases=sh1d_coupled", "hp.sweep.smoke.axes=lr", "hp.sweep.smoke.seeds=0"]
-    result = subprocess.run([sys.executable, str(ROOT / "train.py"), "-m", "experiment=hp_sensitivity_1d", *shrink,
-                             f"hydra.sweep.dir={sweep}"], cwd=ROOT, capture_output=True, text=True, timeout=240)
-    assert result.returncode == 0, result.stderr[-3000:]
-    summary = pd.read_csv(sweep / report.SUMMARY)
-    assert list(summary["study.axis"]) == ["lr", "lr"] and list(summary["study.value"]) == [1e-3, 1e-2]
-    text, images = execute("hp_sensitivity_1d", sweep, monkeypatch)
-    assert "2 jobs, 2 ok" in text and images == 1  # figures/sensitivity.png (one case)
+def make_run_1d(run):
+    """A 1D run folder as train.py writes it: a parabolic pile h = (1 - x^2)_+ spreading, u = x t on its support."""
+    run.mkdir()
+    x, t = np.linspace(-3, 3, 61), np.linspace(0, 4, 9)
+    g = 1 + 0.2 * t[:, None]
+    h_exact = np.clip(1 - (x[None, :] / g) ** 2, 0, None) / g
+    u_exact = np.where(h_exact > 0, 0.2 * x[None, :] / g, 0.0)
+    np.savez(run / "fields.npz", x=x, t=t, h=h_exact + 0.002, u=u_exact + 0.01, h_exact=h_exact, u_exact=u_exact)
+    (run / "metrics.json").write_text(json.dumps({"case": "sh1d_coupled", "epochs": 600, "train_time_s": 30.0,
+                                                  "rmse_h_mean": 0.002, "rmse_u_wet_mean": 0.01}))
+    return run
 
 
-@pytest.mark.parametrize("name, make, n_images", [
-    ("min_data_c4", make_min_data_sweep, 1),
-    ("repeatability_c4", make_repeatability_sweep_2d, 2),
-    ("transfer_c4_c2", make_transfer_sweep, 1),
-])
-def test_2d_study_notebook(name, make, n_images, tmp_path, monkeypatch):
-    sweep = make(tmp_path / name)
-    text, images = execute(name, sweep, monkeypatch)
-    assert "ok" in text and images == n_images
-    if name == "transfer_c4_c2":
-        assert "c4 / scratch" in text
+def test_the_fields_notebook_reads_a_given_run_folder(tmp_path, monkeypatch):
+    text, images = execute("one_run_fields_1d", monkeypatch, RUN_DIR=make_run_1d(tmp_path / "run"))
+    assert "tiny run" not in text  # RUN_DIR given: nothing trained
+    assert "sh1d_coupled, 600 steps, 30 s of training: rmse_h_mean 2.00e-03" in text and "grid 61 x 9" in text
+    assert images == 3
+    assert "mass off by at most" in text
+
+
+@pytest.mark.slow
+def test_the_fields_notebook_makes_its_tiny_run(monkeypatch):
+    monkeypatch.delenv("RUN_DIR", raising=False)
+    text, images = execute("one_run_fields_1d", monkeypatch, OMP_NUM_THREADS=1)
+    assert "tiny run:" in text and "sh1d_coupled, 600 steps" in text and images == 3
 
 
 def test_notebook_finds_the_newest_sweep_of_its_study(tmp_path):
