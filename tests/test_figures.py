@@ -18,17 +18,22 @@ from avalanche_pinn.evaluation import figures, figures2d  # noqa: E402
 UNIT = re.compile(r"\((?:[^()]*[A-Za-z%²³–][^()]*)\)")  # "(m)", "(mm, left)", "(non-dim.)", "(%)", "(m²)"
 
 
+def shared_label(ax, panels, axis: str) -> str:
+    """ax's x or y label, else that of an axes sharing the axis with it (a shared grid labels its outer axes only)."""
+    own = getattr(ax, f"get_{axis}label")()
+    if own:
+        return own
+    group = getattr(ax, f"get_shared_{axis}_axes")()
+    return next((getattr(a, f"get_{axis}label")() for a in panels
+                 if getattr(a, f"get_{axis}label")() and group.joined(a, ax)), "")
+
+
 def check_labels(fig) -> None:
     """Every visible axes has non-empty x and y labels with a unit in parentheses (shared axes: its row/column)."""
-    for ax in fig.axes:
-        if not ax.get_visible() or ax.get_label() == "<colorbar>":
-            continue
-        rows = [a for a in fig.axes if a.get_label() != "<colorbar>" and a.get_visible()]
-        # a label may sit on the outer axes of a shared grid only
-        xl = ax.get_xlabel() or next((a.get_xlabel() for a in rows if a.get_xlabel() and a.get_shared_x_axes().joined(a, ax)), "")
-        yl = ax.get_ylabel() or next((a.get_ylabel() for a in rows if a.get_ylabel() and a.get_shared_y_axes().joined(a, ax)), "")
-        for label in (xl, yl):
-            assert label.strip(), f"an axes of '{fig.texts or fig._suptitle}' has no label"
+    panels = [a for a in fig.axes if a.get_label() != "<colorbar>" and a.get_visible()]
+    for ax in panels:
+        for label in (shared_label(ax, panels, "x"), shared_label(ax, panels, "y")):
+            assert label.strip(), f"the axes titled {ax.get_title()!r} has no label"
             assert UNIT.search(label), f"no unit in {label!r}"
 
 
