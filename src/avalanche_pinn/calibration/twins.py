@@ -177,7 +177,8 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
 
 
 def _fmt(v) -> str:
-    if isinstance(v, float):
+    if isinstance(v, (float, np.floating)):
+        v = float(v)  # numpy 2 scalars' repr is np.float64(...)
         return repr(v) if math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
     return str(v)
 
