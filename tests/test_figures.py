@@ -225,3 +225,17 @@ def test_profiles_mark_the_footprint_threshold(run_2d):
     fig = figures2d.profiles(scene, ref, pred, observations)
     assert "footprint threshold H0/50 = 4.3 mm" in legend_texts(fig) and "observations" in legend_texts(fig)
     figures.close(fig)
+
+
+def test_a_footprint_covering_the_whole_domain_is_still_outlined(run_2d):
+    scene, ref, pred, _, _ = run_2d
+    everywhere = {**pred, "h": np.full_like(pred["h"], 0.05)}  # an untrained PINN: wet on every cell
+    fig = figures2d.footprint(scene, ref, everywhere, (0.96, 0.05))
+    check_labels(fig)
+    check_legends_outside(fig)
+    ax = fig.axes[0]
+    outlines = [c for c in ax.collections if isinstance(c, ContourSet)]
+    assert len(outlines) == 2 and all(any(len(p.vertices) for p in c.get_paths()) for c in outlines)
+    x0, x1 = ax.get_xlim()
+    assert x0 < ref.x[0] and x1 > ref.x[-1]  # the outline along the domain's edge is in view
+    figures.close(fig)

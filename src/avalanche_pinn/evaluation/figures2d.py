@@ -30,6 +30,17 @@ def footprint_threshold(scene, threshold: float | None = None) -> float:
     return float(wet) if wet is not None else float(scene.H0) / 50.0
 
 
+def outline(ax, x: np.ndarray, y: np.ndarray, wet: np.ndarray, **style):
+    """The boundary of a wet set (nx, ny) on the cell centres x, y. The mask is padded with a dry ring half a cell
+    outside the domain, so that a set reaching the domain's edge (a PINN wet everywhere) is still outlined there."""
+    dx, dy = (float(x[1] - x[0]) if len(x) > 1 else 1.0), (float(y[1] - y[0]) if len(y) > 1 else 1.0)
+    xs = np.concatenate([[x[0] - dx / 2], x, [x[-1] + dx / 2]])
+    ys = np.concatenate([[y[0] - dy / 2], y, [y[-1] + dy / 2]])
+    padded = np.pad(np.asarray(wet, dtype=float), 1)
+    if padded.any():
+        ax.contour(xs, ys, padded.T, levels=[0.5], **style)
+
+
 def profiles(scene, ref, pred, observations, *, threshold: float | None = None) -> Figure:
     """Centreline and cross-slope depth profiles at the scene's profile times, with the footprint threshold marked."""
     thr = footprint_threshold(scene, threshold)
@@ -81,7 +92,7 @@ def contours(scene, ref, pred, *, threshold: float | None = None) -> Figure:
             # below the lowest level contourf leaves the cell unfilled: white is dry at the footprint threshold
             cs = ax.contourf(ref.x, ref.y, field.T, levels=levels, cmap="viridis")
             if row == 1:
-                ax.contour(ref.x, ref.y, (ref.h[k] > thr).T.astype(float), levels=[0.5], colors="r", linewidths=1)
+                outline(ax, ref.x, ref.y, ref.h[k] > thr, colors="r", linewidths=1)
             ax.set_aspect("equal")
             ax.set_title(f"{name}, t = {ref.t[k]:.2f} s", fontsize=10)
             ax.xaxis.set_major_locator(MaxNLocator(4))
@@ -105,11 +116,15 @@ def contours(scene, ref, pred, *, threshold: float | None = None) -> Figure:
 def footprint(scene, ref, pred, scalars_area, *, threshold: float | None = None) -> Figure:
     thr = footprint_threshold(scene, threshold)
     fig, ax = plt.subplots(figsize=(6.4, 5.0), layout="constrained")
-    ax.contour(ref.x, ref.y, (ref.h[-1] > thr).T.astype(float), levels=[0.5], colors="k")
-    ax.contour(ref.x, ref.y, (pred["h"][-1] > thr).T.astype(float), levels=[0.5], colors="r", linestyles="--")
+    outline(ax, ref.x, ref.y, ref.h[-1] > thr, colors="k")
+    outline(ax, ref.x, ref.y, pred["h"][-1] > thr, colors="r", linestyles="--")
     a_pred, a_ref = scalars_area
     ax.plot([], [], "k-", label=f"reference: {a_ref:.4f} m²")
     ax.plot([], [], "r--", label=f"PINN: {a_pred:.4f} m²")
+    # the whole domain, to its cell edges: an outline along the edge stays in view
+    dx, dy = float(ref.x[1] - ref.x[0]), float(ref.y[1] - ref.y[0])
+    ax.set_xlim(ref.x[0] - dx / 2, ref.x[-1] + dx / 2)
+    ax.set_ylim(ref.y[0] - dy / 2, ref.y[-1] + dy / 2)
     return _plan_view(fig, ax, f"final footprint (t = {ref.t[-1]:.2f} s), h > H0/50 = {thr * 1000:.1f} mm")
 
 
@@ -131,7 +146,7 @@ def wet_fraction(scene, ref, fraction: np.ndarray, n_members: int, *, threshold:
     mesh = ax.pcolormesh(ref.x, ref.y, np.ma.masked_equal(fraction[-1], 0.0).T, cmap="viridis", vmin=0, vmax=1,
                          shading="nearest")
     fig.colorbar(mesh, ax=ax, label=f"share of the {n_members} members with h > {thr * 1000:.1f} mm (–)")
-    ax.contour(ref.x, ref.y, (ref.h[-1] > thr).T.astype(float), levels=[0.5], colors="r")
+    outline(ax, ref.x, ref.y, ref.h[-1] > thr, colors="r")
     ax.plot([], [], "r-", label="reference footprint")
     ax.plot([], [], "s", color="white", mec="0.6", label="no member wet (not drawn)")
     return _plan_view(fig, ax, f"final deposit: where the members are wet (t = {ref.t[-1]:.2f} s)")
