@@ -90,10 +90,10 @@ def test_first_ctrl_c_waits_for_the_step_to_end_and_a_second_stops_at_once(tmp_p
     from avalanche_pinn.pipeline import SaveOnInterrupt
 
     callback = SaveOnInterrupt(tmp_path / "last.ckpt")
-    callback.on_train_batch_end(None, None, None, None, 0)  # no Ctrl-C yet: the step ends normally
+    callback.on_train_batch_start(None, None, None, 0)  # no Ctrl-C yet: the next step starts normally
     callback._request_stop(signal.SIGINT, None)  # the first one only sets the flag ...
     with pytest.raises(KeyboardInterrupt):
-        callback.on_train_batch_end(None, None, None, None, 0)  # ... acted on once the step is over
+        callback.on_train_batch_start(None, None, None, 0)  # ... acted on before the next step, the last one over
     with pytest.raises(KeyboardInterrupt):
         callback._request_stop(signal.SIGINT, None)  # the second one at once
 

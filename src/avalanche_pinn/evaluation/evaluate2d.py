@@ -9,9 +9,8 @@ from . import metrics
 
 
 def predict_on_grid(net, x: np.ndarray, y: np.ndarray, t: np.ndarray, chunk: int = 65536) -> dict[str, np.ndarray]:
-    """h, u, v of shape (nt, nx, ny) at the grid's cell centres and times."""
-    if hasattr(net, "fields_on_grid"):  # a Lagrangian flow map deposits its columns' volume on the grid
-        return net.fields_on_grid(x, y, t)
+    """h, u, v of shape (nt, nx, ny) of an Eulerian network (x, y, t) -> (h, u, v) at the grid's cell centres and
+    times. A formulation puts its own fields on a grid (models/formulations.py: Formulation.fields_on_grid)."""
     param = next(net.parameters())
     xx, yy = np.meshgrid(x, y, indexing="ij")
     space = np.stack([xx.ravel(), yy.ravel()], axis=1)
@@ -88,25 +87,19 @@ def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndar
 class Evaluator2D:
     """val/* scalars during training on a subsampled reference grid (every `stride`-th cell, a few times)."""
 
-    def __init__(self, scene, ref, stride: int = 2, n_times: int = 6) -> None:
+    def __init__(self, scene, ref, predict=predict_on_grid, stride: int = 2, n_times: int = 6) -> None:
         self.scene = scene
+        self.predict = predict  # (net, x, y, t) -> {h, u, v}: the formulation's fields on a grid
         idx_t = np.unique(np.linspace(0, len(ref.t) - 1, n_times).round().astype(int))
         sub = lambda field: field[idx_t][:, ::stride, ::stride]
         self.ref = ReferenceResult(x=ref.x[::stride], t=ref.t[idx_t], h=sub(ref.h), u=sub(ref.u), y=ref.y[::stride],
                                    v=sub(ref.v))
 
     def __call__(self, net) -> dict[str, float]:
-        pred = predict_on_grid(net, self.ref.x, self.ref.y, self.ref.t)
+        pred = self.predict(net, self.ref.x, self.ref.y, self.ref.t)
         scalars, _ = compare(pred, self.ref, self.scene)
         return {k: scalars[k] for k in ("rmse_h_global_m", "iou_mean", "volume_ratio_final", "volume_ratio_min",
                                     "volume_ratio_max")}
-
-
-def residual_moments_on_reference(net, reference, constants) -> dict[str, np.ndarray]:
-    """A Lagrangian flow map's residual integrated over the mass (FlowMapNetwork.residual_moments_over_time) at the
-    reference's snapshots, on a label lattice of 2/5 of the reference's cell: the columns of residual_moments.csv."""
-    spacing = min(float(reference.x[1] - reference.x[0]), float(reference.y[1] - reference.y[0])) / 2.5
-    return net.residual_moments_over_time(reference.t, constants, spacing)
 
 
 def residual_moment_rms(moments: dict[str, np.ndarray]) -> float:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from typing import Callable
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -71,6 +72,16 @@ class Formulation:
 
     def label_region(self) -> LabelRegion | None:
         """Where the collocation points are drawn in label space (None: over the domain, in x)."""
+        return None
+
+    def fields_on_grid(self, net: nn.Module, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
+        """h, u, v of shape (nt, nx, ny) at the cell centres x, y and times t (2D evaluation)."""
+        raise NotImplementedError
+
+    def residual_moments(self, net: nn.Module, x: np.ndarray, y: np.ndarray,
+                         t: np.ndarray) -> dict[str, np.ndarray] | None:
+        """The momentum residual's moments over the whole mass at times t (None where the formulation has no mass
+        to integrate over): the columns of a run's residual_moments.csv."""
         return None
 
     @property
@@ -146,6 +157,21 @@ class EulerianFormulation(Formulation):
             terms["volume"] = self._volume_term(net, points.volume)
         return terms
 
+    def fields_on_grid(self, net, x, y, t, chunk: int = 65536) -> dict[str, np.ndarray]:
+        """The network evaluated at every cell centre and time."""
+        param = next(net.parameters())
+        xx, yy = np.meshgrid(x, y, indexing="ij")
+        space = np.stack([xx.ravel(), yy.ravel()], axis=1)
+        out = np.empty((len(t), space.shape[0], 3))
+        with torch.no_grad():
+            for k, time in enumerate(t):
+                coords = np.concatenate([space, np.full((space.shape[0], 1), time)], axis=1)
+                tensor = torch.as_tensor(coords, dtype=param.dtype, device=param.device)
+                for start in range(0, len(tensor), chunk):
+                    out[k, start : start + chunk] = net(tensor[start : start + chunk]).double().cpu().numpy()
+        shape = (len(t), len(x), len(y))
+        return {name: out[:, :, i].reshape(shape) for i, name in enumerate(("h", "u", "v"))}
+
     def _volume_term(self, net: nn.Module, volume_points: torch.Tensor) -> torch.Tensor:
         """The global volume at a few times against V0 (relative), midpoint quadrature over the domain."""
         n_times, n_cells, dim = volume_points.shape
@@ -217,6 +243,15 @@ class FlowMapFormulation(Formulation):
 
     def label_region(self) -> LabelRegion:
         return LabelRegion(self.scene, self.edge_width)
+
+    def fields_on_grid(self, net, x, y, t) -> dict[str, np.ndarray]:
+        """The columns' volume deposited on the grid by cloud-in-cell weights (mass exact; models/flow_map.py)."""
+        return net.fields_on_grid(x, y, t)
+
+    def residual_moments(self, net, x, y, t) -> dict[str, np.ndarray]:
+        """On a label lattice of 2/5 of the grid's cell (FlowMapNetwork.residual_moments_over_time)."""
+        spacing = min(float(x[1] - x[0]), float(y[1] - y[0])) / 2.5
+        return net.residual_moments_over_time(t, self.constants, spacing)
 
 
 FORMULATIONS: dict[str, type[Formulation]] = {f.frame: f for f in (EulerianFormulation, FlowMapFormulation)}

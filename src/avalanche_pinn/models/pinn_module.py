@@ -12,6 +12,7 @@ import time
 import lightning as L
 import torch
 
+from .callbacks import Resampling, WeightAverage
 from .formulations import Formulation, build_formulation
 
 
@@ -37,10 +38,10 @@ class PINNModule(L.LightningModule):
         self.weights = {k: float(loss_cfg[f"w_{k}"]) for k in self.formulation.terms}
         self.optim_cfg = dict(optim_cfg)
         self.lbfgs_resample_every = int(self.optim_cfg["lbfgs_resample_every"])
-        # An exponential moving average of the weights over the Adam stage (0: off). With resampled points the raw
-        # weights wander from one point set to the next; validation scores the average, and at the end of the stage
-        # the average becomes the network (what L-BFGS starts from, or the final model). A submodule, so it is in
-        # every checkpoint and a resumed run continues it.
+        # An exponential moving average of the weights over the Adam stage (0: off; moved by the WeightAverage
+        # callback). With resampled points the raw weights wander from one point set to the next; validation scores
+        # the average, and at the end of the stage the average becomes the network (what L-BFGS starts from, or the
+        # final model). A submodule, so it is in every checkpoint and a resumed run continues it.
         decay = float(self.optim_cfg["ema_decay"])
         self.ema = (torch.optim.swa_utils.AveragedModel(
             self.net, multi_avg_fn=torch.optim.swa_utils.get_ema_multi_avg_fn(decay)) if decay > 0 else None)
@@ -130,9 +131,6 @@ class PINNModule(L.LightningModule):
         adam, lbfgs = self.optimizers()
         step = self.global_step
         if step < self.adam_steps:
-            if dm.maybe_resample(step):
-                if self.logger is not None:
-                    self.logger.log_metrics({"train/resample_count": float(dm.resample_count)}, step=step)
             adam.zero_grad(set_to_none=True)
             terms = self.loss_terms(dm.points)
             loss = self.total_loss(terms)
@@ -140,10 +138,6 @@ class PINNModule(L.LightningModule):
             self.manual_backward(loss)
             self._check_finite_grads()
             adam.step()
-            if self.ema is not None:
-                self.ema.update_parameters(self.net)
-                if step == self.adam_steps - 1:
-                    self._adopt_average()
             scheduler = self.lr_schedulers()
             if scheduler is not None:
                 if isinstance(scheduler, torch.optim.lr_scheduler.ReduceLROnPlateau):
@@ -152,13 +146,6 @@ class PINNModule(L.LightningModule):
                     scheduler.step()
             stage = "adam"
         else:
-            every = self.lbfgs_resample_every
-            if every and step > self.adam_steps and (step - self.adam_steps) % every == 0:
-                # new points change the objective: L-BFGS's curvature pairs describe the old one, so drop them
-                dm.resample()
-                lbfgs.state.clear()
-                if self.logger is not None:
-                    self.logger.log_metrics({"train/resample_count": float(dm.resample_count)}, step=step)
             box: dict = {}
 
             def closure():
@@ -178,17 +165,13 @@ class PINNModule(L.LightningModule):
             self._record(step, stage, loss, terms, adam)
         return None
 
-    def _adopt_average(self) -> None:
-        """The network takes the averaged weights (end of the Adam stage)."""
-        with torch.no_grad():
-            for mine, averaged in zip(self.net.parameters(), self.ema.module.parameters()):
-                mine.copy_(averaged)
-
-    def on_train_end(self) -> None:
-        # stopped inside the Adam stage (max_time): the average is the result; an interrupted run keeps its raw
-        # weights, so that resuming continues exactly
-        if self.ema is not None and self.global_step < self.adam_steps and not self.trainer.interrupted:
-            self._adopt_average()
+    def configure_callbacks(self) -> list:
+        """Resampling and the weight average around each step (models/callbacks.py); the datamodule's points are
+        resampled before a step, the average moves after it."""
+        callbacks = [Resampling(self.adam_steps, self.lbfgs_resample_every)]
+        if self.ema is not None:
+            callbacks.append(WeightAverage(self.adam_steps))
+        return callbacks
 
     @property
     def scored_net(self):
