@@ -55,10 +55,14 @@ warnings.filterwarnings("ignore", category=FutureWarning, module="lightning.*")
 
 
 class _DropNoise(logging.Filter):
-    """Lightning's advertisement for its cloud logger is not the user's concern."""
+    """Lightning's advertisement for its cloud logger and its notice that torch.load's weights_only defaults to
+    False (the checkpoints read are the run's own) are not the user's concern."""
+
+    NOISE = ("litlogger", "weights_only")
 
     def filter(self, record: logging.LogRecord) -> bool:
-        return "litlogger" not in record.getMessage()
+        message = record.getMessage()
+        return not any(word in message for word in self.NOISE)
 
 
 def quiet_lightning() -> None:
@@ -77,6 +81,10 @@ def quiet_lightning() -> None:
         logger = logging.getLogger(name)
         if not any(isinstance(f, _DropNoise) for f in logger.filters):
             logger.addFilter(_DropNoise())
+    # a logger's filter does not see records its children propagate: filter where they are printed too
+    for handler in logging.getLogger().handlers:
+        if not any(isinstance(f, _DropNoise) for f in handler.filters):
+            handler.addFilter(_DropNoise())
 
 
 class StepProgressBar(ProgressBar):
