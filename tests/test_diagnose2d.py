@@ -98,7 +98,9 @@ def test_report_from_residual_rows(tmp_path):
     pd.DataFrame(rows).assign(case="c4").to_csv(tmp_path / "residuals.csv", index=False)
     text = d.report(tmp_path)
     summary = pd.read_csv(tmp_path / "residual_summary.csv")
-    rest = summary[(summary.region == "ref_rest") & (summary.frame == "eulerian")].set_index("friction_law")
+    rest = summary[(summary.region == "ref_rest") & (summary.frame == "eulerian")
+                   & (summary.phase == "0.05 < t < 0.47 s")].set_index("friction_law")
+    assert rest.loc["projection", "snapshots"] == 4  # t = 0.1, 0.2, 0.3, 0.4 of the five
     assert rest.loc["projection", "rms_momentum_g"] < 1e-12 < rest.loc["regularized", "rms_momentum_g"]
     assert "RMS momentum (g)" in text and (tmp_path / "manifest.json").is_file()
 

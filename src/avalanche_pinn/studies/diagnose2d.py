@@ -53,10 +53,11 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     "projection_no_volume": ("physics.friction_law=projection", "loss.w_volume=0"),
     "late_only": (),
     "projection_late_only": ("physics.friction_law=projection",),
+    "projection_w_U_x10_late_only": ("physics.friction_law=projection", "physics.velocity_smoothing=0.01"),
 }
 # settings whose PDE term sees only the collocation points at t >= this (the reference's resting deposit): is it
 # the late residual itself that moves the deposit, or the early collapse's through the shared weights?
-POINTS_FROM = {"late_only": 0.47, "projection_late_only": 0.47}
+POINTS_FROM = {"late_only": 0.47, "projection_late_only": 0.47, "projection_w_U_x10_late_only": 0.47}
 EVAL_TIMES = (0.05, 0.1, 0.23, 0.47, 0.7, 0.95)  # the fixed-point test's scoring snapshots
 LATE_TIME = 0.47  # from here the reference is at rest everywhere (its speed is exactly 0)
 REGIONS = ("wet", "ref_moving", "ref_rest", "ref_dry")
@@ -433,15 +434,22 @@ def summaries(out: Path) -> dict[str, pd.DataFrame]:
     if (out / "residuals.csv").is_file():
         r = pd.read_csv(out / "residuals.csv")
         keep = r[(r.region != "ref_dry") & (r.region != "wet")]
-        late = keep.t >= LATE_TIME - 1e-9
         grouped = []
-        for phase, part in (("t < 0.47 s", keep[~late]), ("t >= 0.47 s", keep[late])):
+        # the collapse (under-resolved by the reference's 10 ms snapshots), the runout, the deposit at rest
+        for phase, lo, hi in (("t <= 0.05 s", 0.0, 0.05 + 1e-9), ("0.05 < t < 0.47 s", 0.05 + 1e-9, LATE_TIME - 1e-9),
+                              ("t >= 0.47 s", LATE_TIME - 1e-9, math.inf)):
+            part = keep[(keep.t >= lo) & (keep.t < hi)]
             g = part.groupby(["field", "operator", "frame", "friction_law", "region"], sort=False).agg(
                 snapshots=("t", "nunique"), rms_momentum_g=("rms_momentum_g", "mean"),
                 max_momentum_g=("max_momentum_g", "max"), rms_mass_1_s=("rms_mass_1_s", "mean"),
                 volume_share=("volume_share", "mean")).reset_index()
             grouped.append(g.assign(phase=phase))
         tables["residual_summary.csv"] = pd.concat(grouped, ignore_index=True)
+    if (out / "creep.csv").is_file():
+        c = pd.read_csv(out / "creep.csv")
+        c["law"] = c.friction_law + ", w_U = " + c.velocity_smoothing.map(lambda w: f"{w:g}") + " m/s"
+        tables["creep_summary.csv"] = c.pivot_table(index="creep_speed_m_s", columns="law", values="rms_momentum_g",
+                                                    sort=False).reset_index()
     if (out / "fixed_point.csv").is_file():
         f = pd.read_csv(out / "fixed_point.csv")
         first = f[f.step == 0].set_index(["setting", "seed"])
@@ -481,6 +489,17 @@ def manifest(out: Path, provenance: dict) -> dict:
                     "fields are in residual_summary.csv (operator central_differences). Each field is scored over its "
                     "own wet cells (h > H0/50), split by whether the reference moves there (speed >= 1 mm/s).",
             **provenance.get("yardstick", {})})
+    if (out / "creep_summary.csv").is_file():
+        laws = [c for c in pd.read_csv(out / "creep_summary.csv").columns if c != "creep_speed_m_s"]
+        tables.append({
+            "csv": "creep_summary.csv", "kind": "rows",
+            "title": "The residual along a creep of the reference's resting deposit (t = 0.95 s; RMS momentum per unit "
+                     "mass over the cells at rest, in g)",
+            "columns": [{"col": "creep_speed_m_s", "header": "creep speed (m/s)", "fmt": "g"},
+                        *({"col": law, "fmt": ".4f"} for law in laws)],
+            "note": "Every resting wet cell given the speed s along its own driving force g h - g_z h grad h, uniform "
+                    "and steady (no acceleration), scored per unit mass along the path (creep.csv).",
+            **provenance.get("yardstick", {})})
     if (out / "fixed_point_summary.csv").is_file():
         tables.append({
             "csv": "fixed_point_summary.csv", "kind": "rows",
@@ -508,7 +527,7 @@ def manifest(out: Path, provenance: dict) -> dict:
             "csv": "gradients.csv", "kind": "rows", "sort": ["setting", "seed"],
             "title": "The loss terms' gradients at the fitted state (before the first physics step)",
             "columns": ["setting", {"col": "seed", "fmt": ".0f"}, "term",
-                        {"col": "grad_norm", "header": "|weighted gradient|", "fmt": ".3g"},
+                        {"col": "grad_norm", "header": "norm of the weighted gradient", "fmt": ".3g"},
                         {"col": "cos_with_total", "header": "cosine with the total", "fmt": ".2f"}],
             **provenance.get("fixed_point", {})})
     return {"title": "2D diagnosis: is the reference's solution a minimum of the PINN's loss? (C4)",
