@@ -237,7 +237,7 @@ def creep_rows(ref, scene, physics_cfg, time_: float = 0.95) -> list[dict]:
     return rows
 
 
-def yardstick(case: str, run_dir: Path | None, out: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+def yardstick(case: str, run_dir: Path | None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """residuals.csv (and creep.csv, creep_rows): the reference by central differences; with a run, the network by its exact derivatives and by
     the same central differences on the reference's grid and dense snapshot times."""
     scene, ref = dense_reference(case)
@@ -629,7 +629,7 @@ def main(argv: list[str] | None = None) -> int:
 
     command = "python -m avalanche_pinn.studies.diagnose2d " + " ".join(argv if argv is not None else sys.argv[1:])
     if args.command == "yardstick":
-        frame, creep = yardstick(args.case, Path(args.run) if args.run else None, out)
+        frame, creep = yardstick(args.case, Path(args.run) if args.run else None)
         io.write_csv(out / "residuals.csv", frame)
         io.write_csv(out / "creep.csv", creep)
         record_provenance(out, "yardstick", command, [])
