@@ -125,7 +125,9 @@ def write_report(d: Path) -> Path:
     man = d / "manifest.json"
     if man.is_file():
         m = json.loads(man.read_text())
-        parts.append(f"Commit `{m.get('commit', '?')}`, machine: {m.get('machine', '?')}.\n")
+        c = m.get("commit", "?")
+        c = ", ".join(f"{k} `{v}`" for k, v in c.items()) if isinstance(c, dict) else f"`{c}`"
+        parts.append(f"Code: {c}; machine: {m.get('machine', '?')}.\n")
     tw = d / "twins.csv"
     if tw.is_file():
         summ = twin_summary(_read_csv(tw))
