@@ -599,7 +599,8 @@ def main(argv: list[str] | None = None) -> int:
     y.add_argument("--run", help="a finished 2D Eulerian train.py run folder to score beside the reference")
     fp = sub.add_parser("fixed-point", help="fit to the reference, then train on the physics loss alone")
     fp.add_argument("--seeds", type=int, nargs="+", default=[0])
-    fp.add_argument("--settings", nargs="+", default=list(SETTINGS), help=f"of: {', '.join(SETTINGS)}")
+    fp.add_argument("--settings", nargs="+", default=[k for k in SETTINGS if k != "projection_w_U_x10_late_only"],
+                    help=f"of: {', '.join(SETTINGS)} (default: all but the last)")
     fp.add_argument("--fit-steps", type=int, default=5000)
     fp.add_argument("--fit-batch", type=int, default=8192)
     fp.add_argument("--steps", type=int, default=300)
