@@ -4,7 +4,7 @@ residual (in g) at a few times; and the reference's depth and downslope velocity
 same times. Shows how the map stretches the pile (uniformly, or into a front). Usage (from the repository root;
 prints tables, writes nothing):
 
-    python -m benchmarks.label_rays outputs/s16_base/seed0 [--times 0.01 0.05 0.1 0.2 0.3 0.5 0.95]
+    python -m benchmarks.label_rays outputs/c4/<run> [--times 0.01 0.05 0.1 0.2 0.3 0.5 0.95]
 """
 import argparse
 import math

@@ -12,15 +12,15 @@ model:
   frame: lagrangian
   # the map's start, Phi = X + L (1 - exp(-(t / t_s)^2)) N: its acceleration at t = 0 is 2 L N / t_s^2, so a short
   # t_s turns the network's smallest error into a large acceleration (C4, seed 0: IoU 37 % at 5 ms, 65 % at 20 ms,
-  # 56 % at 50 ms; README)
+  # 56 % at 50 ms; results/lagrangian/)
   hard_ic_time: 0.02
   # the release's pressure acceleration -g_z grad h0 (20 g at C4's smoothed rim) in the map over the first ~5 ms:
-  # C4 seed 0 65 -> 71 % (README)
+  # C4 seed 0 65 -> 71 % (results/lagrangian/)
   release_time: 0.005
 loss:
   # each label's squared residual weighted by sqrt(h0 / H0): the smoothed rim's thin tail (40 % of the labels, 8 % of
   # the mass) no longer takes most of the loss, and the collapse starts faster (C4 seeds 0-4: mean IoU 70.x % against
-  # 67.6 % over seeds 0, 3, 4 of the plain mean; p = 1 collapses faster still but its deposits drift: 66.6 %; README)
+  # 67.6 % over seeds 0, 3, 4 of the plain mean; p = 1 collapses faster still but its deposits drift: 66.6 %; results/lagrangian/)
   mass_power: 0.5
 data:
   collocation_region: labels
@@ -32,5 +32,5 @@ optim:
 trainer:
   # the validation IoU peaked at step 750 in all five runs of 1,500 (seeds 0-4: 0.69-0.74, then -2.5 to -5.3 points
   # by step 1,500 while the loss kept falling): the flow the network converges to is not the reference's, and this
-  # budget is chosen by the reference's IoU on those seeds, like every value of this preset (README)
+  # budget is chosen by the reference's IoU on those seeds, like every value of this preset (results/lagrangian/)
   epochs: 750

@@ -16,7 +16,7 @@ sweep folder:
   network has the lowest training objective on the fixed held-out points (pipeline.holdout_loss: physics, boundary,
   volume and data terms, no reference), its metrics, the number of restarts and their summed training time (the
   cost of the selected result). Ranked by the physics alone, nothing in the choice looks at the answer; a ranking,
-  not a guarantee (on C4 without data it correlates weakly with the IoU: README).
+  not a guarantee (on C4 without data it correlates weakly with the IoU: results/data_free/).
 - ``ensemble/`` (when only seeds are swept and every job is a finished 2D run): the jobs' ensemble, scored as one
   run (avalanche_pinn.evaluation.ensemble: mean depth, ``metrics.json`` with ``iou_mean_majority``, ``fields.npz``
   with ``wet_fraction``).

@@ -65,7 +65,7 @@ def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndar
         "area_excess_pct": 100.0 * (area_p - area_r) / area_r if area_r > 0 else float("nan"),
         "volume_ratio_final": float(diag_p["volume"][-1] / v0),
         "volume_ratio_min": float(np.min(diag_p["volume"] / v0)),
-        # a volume bar is one-sided; mass created (an early film, README) shows only here
+        # a volume bar is one-sided; mass created (an early film) shows only here
         "volume_ratio_max": float(np.max(diag_p["volume"] / v0)),
         "h_max_final_m": float(diag_p["h_max"][-1]),
         "h_max_ref_final_m": float(diag_r["h_max"][-1]),
