@@ -1,6 +1,6 @@
 # @package _global_
 # C4 on 2 CPU cores (python train.py experiment=c4_cpu; any pile or strip with case=...): the paper's network and
-# losses (w_data = 50, ten synthetic deposit points) plus measured ingredients (README "2D: C4 on the CPU"):
+# losses (w_data = 50, ten synthetic deposit points) plus measured ingredients (results/c4/):
 # collocation concentrated in the space-time envelope of the material (90 % of the points), the initial pile built
 # into the output with a smoothed rim, a logarithmic time input, scaled outputs, forward-mode derivatives, Adam
 # with an exponential learning-rate decay, then L-BFGS.

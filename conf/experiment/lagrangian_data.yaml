@@ -5,7 +5,7 @@
 # loss.data_kernel_width x R0 (models/flow_map.depth_at). The weight is 10, not the paper's 50: on C4 (seeds 0-4)
 # w_data = 50 pulls the deposit out to +25-38 % of the reference's final wetted area (the network has no thin film to
 # put the mass in) and the mean IoU below the data-free runs', where 10 keeps the final area within +-11 % (seeds 0-9) and
-# lifts the final IoU (README, "2D in the Lagrangian frame"). Chosen on the reference's C4 IoU, like the preset.
+# lifts the final IoU (results/lagrangian/). Chosen on the reference's C4 IoU, like the preset.
 defaults:
   - lagrangian
   - _self_
