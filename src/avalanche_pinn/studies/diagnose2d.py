@@ -14,7 +14,7 @@
    then trained on the preset's physics loss alone (Adam, the preset's learning rate and decay) with one setting
    changed at a time; every `--every` steps the loss terms, the residual and the distance from the reference.
 
-The reference only scores: nothing here feeds a preset. Heavy commands belong under the machine's lock (README).
+The reference only scores: nothing here feeds a preset.
 """
 from __future__ import annotations
 
