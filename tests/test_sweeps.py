@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 
 from avalanche_pinn import report
 from avalanche_pinn.config import validate
-from conftest import CONF, ROOT
+from conftest import CONF, ROOT, compose
 
 FAST = ["evaluation.figures=false"]
 
@@ -108,9 +108,9 @@ def test_preset_composes_at_its_scale(overrides, n_jobs, case):
         if scale == "smoke":
             assert resolved["trainer"]["epochs"] <= 100 and resolved["data"]["n_collocation"] <= 512
         else:  # paper scale leaves the case's own setting alone
-            case_file = OmegaConf.load(CONF / "case" / f"{resolved['case']['name']}.yaml")
+            case_alone = compose([f"case={resolved['case']['name']}"])  # the case file with its base
             if "study" not in resolved:
-                assert resolved["model"]["width"] == case_file.model.width
+                assert resolved["model"]["width"] == case_alone.model.width
 
 
 def test_hp_sensitivity_varies_one_key_around_the_paper_setting():
