@@ -10,24 +10,15 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+from ..provenance import cpu_name
+
 ROOT = Path(__file__).resolve().parents[3]
-
-
-def _cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown"
 
 
 def main(argv: list | None = None) -> int:
@@ -63,7 +54,7 @@ def main(argv: list | None = None) -> int:
            "design_wall_s": round(c["design_wall_s"], 2), "emulator_fit_s": round(c["emulator_fit_s"], 2),
            "posterior_s": round(c["posterior_s"], 2), "solver_runs": c["solver_runs"],
            "from_cache": c["solver_runs_from_cache"], "dx_m": rep["reference"]["dx"], "target_s": 120,
-           "load_avg_1min_before": round(load, 2), "cpu": _cpu().replace(",", " "), "cores": os.cpu_count()}
+           "load_avg_1min_before": round(load, 2), "cpu": cpu_name().replace(",", " "), "cores": os.cpu_count()}
     out.mkdir(parents=True, exist_ok=True)
     path = out / "benchmark.csv"
     header = ",".join(row)

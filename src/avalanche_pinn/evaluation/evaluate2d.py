@@ -2,28 +2,16 @@
 from __future__ import annotations
 
 import numpy as np
-import torch
 
+from ..models.formulations import eulerian_fields_on_grid
 from ..reference.api import ReferenceResult
 from . import metrics
 
 
-def predict_on_grid(net, x: np.ndarray, y: np.ndarray, t: np.ndarray, chunk: int = 65536) -> dict[str, np.ndarray]:
-    """h, u, v of shape (nt, nx, ny) of an Eulerian network (x, y, t) -> (h, u, v) at the grid's cell centres and
-    times. A formulation puts its own fields on a grid (models/formulations.py: Formulation.fields_on_grid)."""
-    param = next(net.parameters())
-    xx, yy = np.meshgrid(x, y, indexing="ij")
-    space = np.stack([xx.ravel(), yy.ravel()], axis=1)
-    out = np.empty((len(t), space.shape[0], 3))
-    with torch.no_grad():
-        for k, time in enumerate(t):
-            coords = np.concatenate([space, np.full((space.shape[0], 1), time)], axis=1)
-            tensor = torch.as_tensor(coords, dtype=param.dtype, device=param.device)
-            for start in range(0, len(tensor), chunk):
-                out[k, start : start + chunk] = net(tensor[start : start + chunk]).double().cpu().numpy()
-    shape = (len(t), len(x), len(y))
-    return {name: out[:, :, i].reshape(shape) for i, name in enumerate(("h", "u", "v"))}
-
+def predict_on_grid(net, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
+    """h, u, v of shape (nt, nx, ny) of an Eulerian network at the grid's cell centres and times. A formulation puts
+    its own fields on a grid (models/formulations.py: Formulation.fields_on_grid)."""
+    return eulerian_fields_on_grid(net, x, y, t)
 
 def flow_diagnostics(h, u, v, x, y, threshold: float) -> dict[str, np.ndarray]:
     """Per-time h_max, volume, mass-weighted mean speed, centroid x, wetted area and runout (front x)."""

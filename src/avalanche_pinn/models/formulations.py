@@ -157,20 +157,8 @@ class EulerianFormulation(Formulation):
             terms["volume"] = self._volume_term(net, points.volume)
         return terms
 
-    def fields_on_grid(self, net, x, y, t, chunk: int = 65536) -> dict[str, np.ndarray]:
-        """The network evaluated at every cell centre and time."""
-        param = next(net.parameters())
-        xx, yy = np.meshgrid(x, y, indexing="ij")
-        space = np.stack([xx.ravel(), yy.ravel()], axis=1)
-        out = np.empty((len(t), space.shape[0], 3))
-        with torch.no_grad():
-            for k, time in enumerate(t):
-                coords = np.concatenate([space, np.full((space.shape[0], 1), time)], axis=1)
-                tensor = torch.as_tensor(coords, dtype=param.dtype, device=param.device)
-                for start in range(0, len(tensor), chunk):
-                    out[k, start : start + chunk] = net(tensor[start : start + chunk]).double().cpu().numpy()
-        shape = (len(t), len(x), len(y))
-        return {name: out[:, :, i].reshape(shape) for i, name in enumerate(("h", "u", "v"))}
+    def fields_on_grid(self, net, x, y, t) -> dict[str, np.ndarray]:
+        return eulerian_fields_on_grid(net, x, y, t)
 
     def _volume_term(self, net: nn.Module, volume_points: torch.Tensor) -> torch.Tensor:
         """The global volume at a few times against V0 (relative), midpoint quadrature over the domain."""
@@ -263,3 +251,20 @@ def build_formulation(scene, model_cfg, physics_cfg, loss_cfg) -> Formulation:
     if frame not in FORMULATIONS:
         raise ValueError(f"model.frame={frame!r}: expected one of {', '.join(FORMULATIONS)}")
     return FORMULATIONS[frame](scene, model_cfg, physics_cfg, loss_cfg)
+
+
+def eulerian_fields_on_grid(net: nn.Module, x: np.ndarray, y: np.ndarray, t: np.ndarray,
+                            chunk: int = 65536) -> dict[str, np.ndarray]:
+    """h, u, v of shape (nt, nx, ny) of a network (x, y, t) -> (h, u, v) at every cell centre and time."""
+    param = next(net.parameters())
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    space = np.stack([xx.ravel(), yy.ravel()], axis=1)
+    out = np.empty((len(t), space.shape[0], 3))
+    with torch.no_grad():
+        for k, time in enumerate(t):
+            coords = np.concatenate([space, np.full((space.shape[0], 1), time)], axis=1)
+            tensor = torch.as_tensor(coords, dtype=param.dtype, device=param.device)
+            for start in range(0, len(tensor), chunk):
+                out[k, start : start + chunk] = net(tensor[start : start + chunk]).double().cpu().numpy()
+    shape = (len(t), len(x), len(y))
+    return {name: out[:, :, i].reshape(shape) for i, name in enumerate(("h", "u", "v"))}
