@@ -4,7 +4,7 @@
 # minutes on a CPU); `python train.py case=sh1d_coupled` is the paper's 20,000-epoch run.
 defaults:
   - _self_
-  - model: mlp
+  - model: eulerian
   - physics: default
   - data: uniform
   - loss: default

@@ -149,6 +149,27 @@ def test_the_lagrangian_ablations_compose_on_its_preset_and_change_one_thing(abl
     assert cfg.model.frame == "lagrangian"
 
 
+@pytest.mark.parametrize("group, frame, cls", [("eulerian", "eulerian", "EulerianFormulation"),
+                                               ("flow_map", "lagrangian", "FlowMapFormulation")])
+def test_the_model_group_chooses_the_formulation_class(group, frame, cls):
+    from avalanche_pinn.models.formulations import build_formulation
+    from avalanche_pinn.scenes import build_scene
+
+    overrides = ["case=c4", f"model={group}"] + (["data.collocation_region=labels", "model.hard_ic_edge_width=0.005"]
+                                                  if group == "flow_map" else [])
+    cfg = compose(overrides)
+    validate(cfg)
+    assert cfg.model.frame == frame and cfg.model._target_.endswith("." + cls)
+    formulation = build_formulation(build_scene(cfg.case), cfg.model, cfg.physics, cfg.loss)
+    assert type(formulation).__name__ == cls and formulation.frame == frame
+
+
+def test_a_frame_that_contradicts_the_formulation_class_is_refused_in_one_line():
+    with pytest.raises(ConfigError, match="model=eulerian\\|flow_map"):
+        validate(compose(["case=c4", "model.frame=lagrangian", "data.collocation_region=labels",
+                          "model.hard_ic_edge_width=0.005"]))
+
+
 @pytest.mark.parametrize("case", ["c1", "c2", "c3", "c4"])
 def test_2d_scenes_compose_with_the_papers_settings(case):
     cfg = compose([f"case={case}"])

@@ -7,9 +7,9 @@
 # ingredients (log-uniform times, the weight average, Adam with an exponential decay) on half its budget (below).
 defaults:
   - data_free
+  - override /model: flow_map
   - _self_
 model:
-  frame: lagrangian
   # the map's start, Phi = X + L (1 - exp(-(t / t_s)^2)) N: its acceleration at t = 0 is 2 L N / t_s^2, so a short
   # t_s turns the network's smallest error into a large acceleration (C4, seed 0: IoU 37 % at 5 ms, 65 % at 20 ms,
   # 56 % at 50 ms; results/lagrangian/)

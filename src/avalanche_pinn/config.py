@@ -32,10 +32,16 @@ def _number(section: str, name: str, value: Any, kind=float) -> None:
     _require(ok, f"{key}={value!r} must be {'an integer' if kind is int else 'a finite number'}")
 
 
+# The shipped formulations' classes and their frames, so a mismatch is refused without importing torch
+SHIPPED_FORMULATIONS = {"avalanche_pinn.models.formulations.EulerianFormulation": "eulerian",
+                        "avalanche_pinn.models.formulations.FlowMapFormulation": "lagrangian"}
+
+
 @dataclass
 class ModelConfig:
-    """`model.*`: the network (paper section 3: fully connected tanh, Xavier-uniform weights, zero biases, inputs
-    scaled to [-1, 1]). conf/model/mlp.yaml sets width and depth; the rest default here."""
+    """`model.*`: the formulation and its network (paper section 3: fully connected tanh, Xavier-uniform weights,
+    zero biases, inputs scaled to [-1, 1]). The group's files (conf/model/eulerian.yaml, flow_map.yaml) choose the
+    formulation and set width and depth; the rest default here."""
 
     width: int
     depth: int  # hidden layers
@@ -62,6 +68,8 @@ class ModelConfig:
     # eulerian: the network maps (x[, y], t) to (h, u[, v]) (the paper) | lagrangian (2D): it maps a column's label X
     # and t to its position Phi(X, t) (models/formulations.py; goes with data.collocation_region=labels)
     frame: str = "eulerian"
+    # the formulation's class (models/formulations.py), which Hydra resolves; its `frame` must be model.frame
+    _target_: str = "avalanche_pinn.models.formulations.EulerianFormulation"
     rim_feature: bool = True  # lagrangian piles: an input tanh((R0^2 - r^2) / (2 R0 w)) that resolves the rim
     # lagrangian: h = h0 / max(J, floor), and (floor - J)_+ / floor penalised (a fold, J <= 0, has no meaning)
     jacobian_floor: float = 0.05
@@ -73,6 +81,10 @@ class ModelConfig:
         _number("model", "release_time", self.release_time)
         _require(self.release_time >= 0, f"model.release_time={self.release_time} must be >= 0 (0: off)")
         _require(self.frame in ("eulerian", "lagrangian"), f"model.frame={self.frame!r}: expected eulerian|lagrangian")
+        shipped = SHIPPED_FORMULATIONS.get(self._target_)
+        _require(shipped in (None, self.frame),
+                 f"model.frame={self.frame} but model._target_ is the {shipped} formulation: choose the formulation "
+                 "with model=eulerian|flow_map")
         _require(isinstance(self.rim_feature, bool), f"model.rim_feature={self.rim_feature!r} must be true or false")
         _number("model", "jacobian_floor", self.jacobian_floor)
         _require(0 < self.jacobian_floor < 1, f"model.jacobian_floor={self.jacobian_floor} must be in (0, 1)")

@@ -3,13 +3,15 @@
 PINNModule (models/pinn_module.py) is generic over them: it asks a formulation for its network, for the loss terms
 that are active at a point set, and for their values, and multiplies each by its weight (`loss.w_<name>`). Two ship:
 
-- `EulerianFormulation` (`model.frame=eulerian`, the paper's): an MLP maps (x[, y], t) to (h, u[, v]); optionally
+- `EulerianFormulation` (`model=eulerian`, the paper's): an MLP maps (x[, y], t) to (h, u[, v]); optionally
   with the initial condition built into its output; terms `pde`, `ic`, `bc`, `data`, `volume`.
-- `FlowMapFormulation` (`model.frame=lagrangian`, 2D): the network is the flow map x = Phi(X, t) of the initial
+- `FlowMapFormulation` (`model=flow_map`, 2D): the network is the flow map x = Phi(X, t) of the initial
   mass (models/flow_map.py); mass is conserved by construction and the pile starts at rest exactly, so its terms
   are the momentum balance per unit mass (`pde`) and the deposit data (`data`).
 
-A third formulation is a new subclass and one entry in FORMULATIONS; the others stay as they are. The network is
+The config group `model` chooses one: its file names the class as `_target_` (conf/model/<name>.yaml) and
+build_formulation resolves it through Hydra. A third formulation is a new subclass and one file in conf/model/;
+the others stay as they are. The network is
 passed in to every call rather than held, so the module (and its weight average) owns the parameters.
 """
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import math
 from typing import Callable
 
+import hydra.utils
 import numpy as np
 import torch
 from torch import nn
@@ -242,15 +245,14 @@ class FlowMapFormulation(Formulation):
         return net.residual_moments_over_time(t, self.constants, spacing)
 
 
-FORMULATIONS: dict[str, type[Formulation]] = {f.frame: f for f in (EulerianFormulation, FlowMapFormulation)}
-
-
 def build_formulation(scene, model_cfg, physics_cfg, loss_cfg) -> Formulation:
-    """The formulation `model.frame` names."""
-    frame = str(model_cfg["frame"])
-    if frame not in FORMULATIONS:
-        raise ValueError(f"model.frame={frame!r}: expected one of {', '.join(FORMULATIONS)}")
-    return FORMULATIONS[frame](scene, model_cfg, physics_cfg, loss_cfg)
+    """The formulation class `model._target_` names (conf/model/<name>.yaml), built on the scene."""
+    cls = hydra.utils.get_class(str(model_cfg["_target_"]))
+    if not (isinstance(cls, type) and issubclass(cls, Formulation)):
+        raise ValueError(f"model._target_={model_cfg['_target_']!r} is not a Formulation")
+    if cls.frame != str(model_cfg["frame"]):
+        raise ValueError(f"model.frame={model_cfg['frame']} but model._target_ is the {cls.frame} formulation")
+    return cls(scene, model_cfg, physics_cfg, loss_cfg)
 
 
 def eulerian_fields_on_grid(net: nn.Module, x: np.ndarray, y: np.ndarray, t: np.ndarray,
