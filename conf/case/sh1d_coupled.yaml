@@ -1,6 +1,10 @@
 # @package _global_
 # 1D Savage-Hutter similarity-solution verification (coupled), non-dimensional (paper section 4, Table hp_settings).
-# The paper's per-scene training settings are set here; any key can be overridden on the command line.
+# The paper's per-scene training settings are set here; any key can be overridden on the command line. Every key of
+# `case` and its default: Case1DConfig in src/avalanche_pinn/config.py (composed first as base/sh1d).
+defaults:
+  - base/sh1d
+  - _self_
 case:
   name: sh1d_coupled
   kind: sh1d

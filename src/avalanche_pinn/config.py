@@ -192,8 +192,15 @@ class LossConfig:
     # model.frame=lagrangian with w_data > 0: the depth at an observation point is the mapped labels' volume summed
     # with a tent kernel of this half-width (in units of R0, a strip's half-width), the data term relative to H0
     data_kernel_width: float = 0.5
+    # > 0: the pde term's gradient shared equally between this many windows of the collocation times (quantiles of
+    # the current points, so each window holds as many points): each window's mean squared residual is divided by its
+    # own detached value and the sum rescaled to the plain mean, so the term's value is unchanged and its gradient is
+    # the plain mean times the average over windows of grad(log mean_k). The collapse, whose residual is ~1000x the
+    # deposit's, then no longer sets the whole gradient (docs/diagnosis-2d.md). 0: the plain mean over all points
+    pde_time_windows: int = 0
 
     def __post_init__(self):
+        _number("loss", "pde_time_windows", self.pde_time_windows, int)
         _require(isinstance(self.volume_within_reach, bool),
                  f"loss.volume_within_reach={self.volume_within_reach!r} must be true or false")
         for f in (f for f in dataclasses.fields(self) if f.type != "bool"):  # the numeric keys
@@ -294,8 +301,15 @@ class PhysicsConfig:
     # 2D basal friction: regularized (u/|U| as above; a deposit at rest feels none, so it must creep to be held) |
     # projection (Coulomb's law as the residual F - P_r(F + r U / w): exact rest allowed; physics/sh2d.py)
     friction_law: str = "regularized"
+    # > 0 (2D): w_U = this x sqrt(g_z H0), the scene's gravity-wave speed, in place of velocity_smoothing. Under the
+    # projection law w_U sets only how steeply the residual prices a creep of a column Coulomb friction should hold
+    # (|R| ~ r |U| / w_U up to the driving force's excess); its zeros, rest and sliding, do not depend on it
+    velocity_smoothing_relative: float = 0.0
 
     def __post_init__(self):
+        _number("physics", "velocity_smoothing_relative", self.velocity_smoothing_relative)
+        _require(self.velocity_smoothing_relative >= 0,
+                 f"physics.velocity_smoothing_relative={self.velocity_smoothing_relative} must be >= 0 (0: off)")
         _require(self.friction_law in FRICTION_LAWS,
                  f"physics.friction_law={self.friction_law!r}: expected one of {', '.join(FRICTION_LAWS)}")
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")
@@ -371,6 +385,9 @@ def register_schemas() -> None:
     store = ConfigStore.instance()
     for group, schema in GROUP_SCHEMAS.items():
         store.store(group=group, name="schema", node=schema_defaults(schema))
+    # the scene kinds with a schema: a case file of that kind composes `base/<kind>` (package `case`) first
+    for kind, schema in CASE_SCHEMAS.items():
+        store.store(group="case/base", name=kind, node=schema_defaults(schema), package="case")
 
 
 def _build(schema, section: str, node: dict):

@@ -65,9 +65,9 @@ class SimilarityScene1D:
             x_min=x_min,
             x_max=x_max,
             t_max=checks.positive("t_max", c["t_max"]),
-            friction_direction=str(c.get("friction_direction", "downslope")),
-            g_model=str(c.get("g_model", "exact")),
-            prescribed_u=str(c.get("prescribed_u", "extended")),
+            friction_direction=str(c["friction_direction"]),
+            g_model=str(c["g_model"]),
+            prescribed_u=str(c["prescribed_u"]),
         )
 
     @property
