@@ -33,34 +33,63 @@ def _points_csv(path: Path, rows) -> Path:
 
 
 # ---- bad input: one line, exit 2, nothing written, before any solve ------------------------------------------
-def test_bad_input_exits_2_with_one_line(tmp_path):
+def _entry():
+    """calibrate.py as a module (its run_checked is what the Hydra entry point calls)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("calibrate_entry", ROOT / "calibrate.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys):
+    from avalanche_pinn.calibration.forward import grid_for
+
     good_t = 0.95
     outside = _points_csv(tmp_path / "outside.csv", [(0.0, 0.0, good_t, 0.01), (2.5, 0.0, good_t, 0.01)])
     wrong_t = _points_csv(tmp_path / "wrong_t.csv", [(0.0, 0.0, 0.5, 0.01)])
+    cfg0 = compose(["case=c4"], config_name="calibrate")
+    x, y = grid_for(cfg0.case, cfg0.reference)
+    np.savez(tmp_path / "map.npz", h=np.zeros((len(x), len(y))))
     cases = {
         "unknown": (["calibrate.params=[delta_deg,zeta_deg]"], "unknown parameter 'zeta_deg'"),
         "inverted": (["calibrate.bounds.delta_deg=[30,25]"], "empty or inverted"),
         "empty": (["calibrate.bounds.phi_deg=[24,24]"], "empty or inverted"),
+        "slope": (["calibrate.bounds.delta_deg=[14,30]"], "reaches the slope angle"),
         "outside": ([f"data.observations={outside}"], "outside the domain"),
         "wrong_t": ([f"data.observations={wrong_t}"], "is not the case's t_max"),
         "missing": ([f"data.observations={tmp_path / 'nope.csv'}"], "not found"),
-        "pinn": (["calibrate.engine=pinn"], "planned"),
+        "engine": (["calibrate.engine=fem"], "expected one of fv, pinn"),
+        "pinn_map": (["calibrate.engine=pinn", f"data.observations={tmp_path / 'map.npz'}"], "fits depth points"),
+        "pinn_preset": (["calibrate.engine=pinn", "calibrate.pinn.preset=nope"], "cannot compose the training config"),
+        "pinn_seeds": (["calibrate.engine=pinn", "calibrate.pinn.seeds=[1,1]"], "distinct seeds"),
     }
-    procs = {}
-    for name, (ov, _) in cases.items():
+    entry = _entry()
+    for name, (ov, expected) in cases.items():
         run_dir = tmp_path / f"run_{name}"
-        procs[name] = (run_dir, subprocess.Popen(
-            [sys.executable, str(ROOT / "calibrate.py"), "case=c4", f"hydra.run.dir={run_dir}",
-             f"reference.cache_dir={tmp_path / 'cache'}"] + ov,
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path))
-    for name, (run_dir, p) in procs.items():
-        out, err = p.communicate(timeout=120)
-        assert p.returncode == 2, (name, out, err)
+        cfg = compose(["case=c4", f"reference.cache_dir={tmp_path / 'cache'}"] + ov, config_name="calibrate")
+        capsys.readouterr()
+        code = entry.run_checked(cfg, run_dir)
+        err = capsys.readouterr().err
+        assert code == 2, (name, err)
         lines = [ln for ln in err.strip().splitlines() if ln.strip()]
         assert len(lines) == 1 and lines[0].startswith("error: "), (name, err)
-        assert cases[name][1] in lines[0], (name, lines[0])
-        assert not (run_dir / "calibration.json").exists()
+        assert expected in lines[0], (name, lines[0])
+        assert not run_dir.exists()
     assert not (tmp_path / "cache").exists()  # no solve ran
+
+
+def test_entry_point_exits_2_on_bad_input(tmp_path):
+    """The Hydra command itself: one line on stderr, exit status 2, no calibration.json."""
+    run_dir = tmp_path / "run"
+    p = subprocess.run([sys.executable, str(ROOT / "calibrate.py"), "case=c4", f"hydra.run.dir={run_dir}",
+                        "calibrate.params=[delta_deg,zeta_deg]"], capture_output=True, text=True, cwd=tmp_path,
+                       timeout=120)
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.strip().splitlines() if ln.strip()]
+    assert len(lines) == 1 and "unknown parameter 'zeta_deg'" in lines[0]
+    assert not (run_dir / "calibration.json").exists()
 
 
 def test_spec_validation():
@@ -206,7 +235,7 @@ def test_tiny_calibration_recovers_delta_and_flags_phi_not_identifiable(tmp_path
     assert rep["identifiable"]["phi_deg"] is False
     assert any("phi_deg" in ln and "NOT IDENTIFIABLE" in ln for ln in final_lines(rep, tmp_path / "out"))
     saved = json.loads((tmp_path / "out" / "calibration.json").read_text())
-    assert saved["cost"]["solver_runs"] == 12 + 5 and saved["parameters"]["delta_deg"]["crb_width_90"] > 0
+    assert saved["cost"]["solver_runs"] == 12 + 8 + 1 and saved["parameters"]["delta_deg"]["crb_width_90"] > 0
     for f in ("misfit_profiles.png", "posterior_pairs.png", "fit_p.png"):
         assert (tmp_path / "out" / "figures" / f).is_file()
     assert (tmp_path / "out" / "posterior_samples.csv").is_file()

@@ -11,6 +11,7 @@ defaults:
 
 calibrate:
   n_design: 64
+  refine: false              # one stage; the two-stage study: experiment=calibration_twins_sequential
   n_walkers: 24
   n_steps: 700
   n_burn: 200

@@ -121,3 +121,46 @@ def fit_figure(path: Path, block, fitted: np.ndarray, run) -> Path:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
+
+
+def angle_history_figure(path: Path, names: Sequence[str], members: list, summary: dict,
+                         truth: dict | None = None) -> Path:
+    """Engine pinn: each member's angle over the training steps, the ensemble's estimate and interval."""
+    plt = _plt()
+    fig, axs = plt.subplots(1, len(names), figsize=(4.6 * len(names), 3.4), squeeze=False)
+    for i, name in enumerate(names):
+        ax = axs[0, i]
+        for m in members:
+            h = np.asarray(m["history"], float)
+            ax.plot(np.arange(1, len(h) + 1), h[:, i], lw=1, label=f"seed {m['seed']}")
+        lo, hi = summary[name]["interval_90"]
+        ax.axhspan(lo, hi, color="tab:blue", alpha=0.15, label="90 % interval")
+        ax.axhline(summary[name]["estimate"], color="tab:blue", lw=1.2, label="estimate (mean)")
+        if truth and name in truth:
+            ax.axhline(truth[name], color="tab:red", ls="--", lw=1.2, label="truth")
+        ax.set_xlabel("training step (-)")
+        ax.set_ylabel(LABELS.get(name, name))
+    axs[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def points_fit_figure(path: Path, observed: np.ndarray, fitted: np.ndarray, members: list, noise_mm: float) -> Path:
+    """Engine pinn: observed depths against the networks' (members' mean and each member)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(4.2, 4.0))
+    obs = np.asarray(observed) * 1e3
+    for m in members:
+        ax.plot(obs, np.asarray(m) * 1e3, ".", color="0.6", ms=4)
+    ax.errorbar(obs, np.asarray(fitted) * 1e3, xerr=noise_mm, fmt="o", ms=4, capsize=2, label="members' mean")
+    top = max(float(np.max(obs)), float(np.max(np.asarray(fitted) * 1e3))) * 1.05 + 1e-9
+    ax.plot([0, top], [0, top], "k--", lw=1)
+    ax.set_xlabel("observed final depth (mm)")
+    ax.set_ylabel("PINN final depth (mm)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path

@@ -77,9 +77,14 @@ def solve_batch(case_cfg: Any, ref_cfg: Any, thetas: Sequence[dict], workers: in
         return []
     if workers <= 1 or len(jobs) == 1:
         return [_solve(j) for j in jobs]
+    # longest first (a lower bed friction flows longer), so no worker is left with a long solve at the end
+    order = sorted(range(len(jobs)), key=lambda k: float(jobs[k][2].get("delta_deg", 0.0)))
+    out: list = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=get_context("fork"),
                              initializer=_init_worker) as pool:
-        return list(pool.map(_solve, jobs))
+        for k, r in zip(order, pool.map(_solve, [jobs[k] for k in order])):
+            out[k] = r
+    return out
 
 
 def design_points(bounds: dict, params: Sequence[str], n: int, kind: str = "sobol", seed: int = 0) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import sys
 from pathlib import Path
 from typing import Iterable
@@ -12,6 +13,9 @@ import numpy as np
 
 # the issue's bar: |delta - truth| <= 0.25 deg and |phi - truth| <= 1 deg (full deposit map, 1 mm noise)
 ERROR_BAR = {"delta_deg": 0.25, "phi_deg": 1.0}
+SEQ_SUMMARY_EXTRA = ("stage1_abs_error_median", "stage1_width_median", "stage1_width_over_crb_median", "stage1_coverage",
+                     "stage1_crb_factor_pca_median", "stage1_crb_factor_emulator_median", "crb_factor_pca_median",
+                     "crb_factor_emulator_median", "box_width_median", "box_edge_mass_max")
 SUMMARY_COLUMNS = ("case", "data", "noise_mm", "param", "trials", "abs_error_median", "abs_error_p90",
                    "within_bar", "width_median", "crb_width_median", "crb_width_conditional_median",
                    "width_over_crb_median", "coverage", "coverage_ci_lo", "coverage_ci_hi", "identifiable_share",
@@ -60,6 +64,23 @@ def twin_summary(rows: Iterable[dict]) -> list:
                     "coverage": k / n, "coverage_ci_lo": lo, "coverage_ci_hi": hi,
                     "identifiable_share": float(np.mean([int(_f(r["identifiable"])) for r in g])),
                     "posterior_wall_s_median": float(np.median([_f(r["posterior_wall_s"]) for r in g]))})
+        if "stage1_width_90" in g[0]:  # the two-stage study
+            tv = np.array([_f(r["truth"]) for r in g])
+            q1 = np.array([[_f(r["stage1_q05"]), _f(r["stage1_q95"])] for r in g])
+            w1 = q1[:, 1] - q1[:, 0]
+            crb = np.array([_f(r["crb_width_90"]) for r in g])
+            ok = (crb > 0) & np.isfinite(crb)
+            med = lambda c: float(np.nanmedian([_f(r[c]) for r in g]))  # noqa: E731
+            out[-1].update({
+                "stage1_abs_error_median": float(np.median(np.abs([_f(r["stage1_estimate"]) for r in g] - tv))),
+                "stage1_width_median": float(np.median(w1)),
+                "stage1_width_over_crb_median": float(np.median(w1[ok] / crb[ok])) if ok.any() else float("nan"),
+                "stage1_coverage": float(np.mean((q1[:, 0] <= tv) & (tv <= q1[:, 1]))),
+                "stage1_crb_factor_pca_median": med("stage1_crb_factor_pca"),
+                "stage1_crb_factor_emulator_median": med("stage1_crb_factor_emulator"),
+                "crb_factor_pca_median": med("crb_factor_pca"), "crb_factor_emulator_median": med("crb_factor_emulator"),
+                "box_width_median": float(np.median([_f(r["box_hi"]) - _f(r["box_lo"]) for r in g])),
+                "box_edge_mass_max": float(np.nanmax([_f(r["box_edge_mass"]) for r in g]))})
     return out
 
 
@@ -79,21 +100,57 @@ def _write_csv(path: Path, rows: list, columns: Iterable[str]) -> None:
     write_text(path, "\n".join(lines) + "\n")
 
 
-def collect_twins(sweep_dir: Path, out_dir: Path) -> Path:
-    """Concatenate the twins_<case>.csv files found under sweep_dir into out_dir/twins.csv (+ the summary)."""
+# a twin sweep's per-case files -> the results folder's tables: one-stage and two-stage (sequential) studies
+TWIN_TABLES = {"twins": ("twins.csv", "twins_summary.csv"),
+               "twins_seq": ("twins_sequential.csv", "twins_sequential_summary.csv")}
+
+
+def _case_files(sweep_dir: Path, stem: str) -> list:
+    pat = re.compile(rf"^{stem}_(?!summary|seq_)[A-Za-z0-9]+\.csv$")
+    return sorted(p for p in Path(sweep_dir).rglob(f"{stem}_*.csv") if pat.match(p.name))
+
+
+def collect_twins(sweep_dir: Path, out_dir: Path) -> list:
+    """Merge the twins_<case>.csv (one stage) and twins_seq_<case>.csv (two stages) files found under sweep_dir into
+    out_dir/twins.csv and out_dir/twins_sequential.csv: a case's rows are replaced, other cases' kept (a sweep of C2
+    alone leaves C4's rows as they were). Each job's twins[_seq]_<case>.json comes along; the summaries are
+    rewritten."""
+    import shutil
+
     from ..io import write_text
 
-    files = sorted(p for p in Path(sweep_dir).rglob("twins_*.csv") if p.name != "twins_summary.csv")
-    if not files:
-        raise ValueError(f"no twins_<case>.csv under {sweep_dir}")
-    text = [files[0].read_text().splitlines()[0]]
-    for f in files:
-        text += f.read_text().splitlines()[1:]
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
-    write_text(Path(out_dir) / "twins.csv", "\n".join(text) + "\n")
-    _write_csv(Path(out_dir) / "twins_summary.csv", twin_summary(_read_csv(Path(out_dir) / "twins.csv")),
-               SUMMARY_COLUMNS)
-    return Path(out_dir) / "twins.csv"
+    out_dir = Path(out_dir)
+    written = []
+    for stem, (table, summary) in TWIN_TABLES.items():
+        files = _case_files(sweep_dir, stem)
+        if not files:
+            continue
+        header = files[0].read_text().splitlines()[0]
+        new_rows, cases = [], set()
+        for f in files:
+            lines = f.read_text().splitlines()
+            if lines[0] != header:
+                raise ValueError(f"{f}: its columns differ from {files[0]}'s")
+            new_rows += lines[1:]
+            cases.add(f.stem[len(stem) + 1:])
+            meta = f.with_suffix(".json")
+            if meta.is_file():
+                out_dir.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(meta, out_dir / meta.name)
+        kept = []
+        old = out_dir / table
+        if old.is_file():
+            lines = old.read_text().splitlines()
+            if lines and lines[0] == header:
+                kept = [ln for ln in lines[1:] if ln.split(",", 1)[0] not in cases]
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_text(out_dir / table, "\n".join([header] + kept + new_rows) + "\n")
+        _write_csv(out_dir / summary, twin_summary(_read_csv(out_dir / table)),
+                   SUMMARY_COLUMNS + (SEQ_SUMMARY_EXTRA if stem == "twins_seq" else ()))
+        written.append(out_dir / table)
+    if not written:
+        raise ValueError(f"no twins_<case>.csv or twins_seq_<case>.csv under {sweep_dir}")
+    return written
 
 
 def _md_table(rows: list, cols: list, fmt: dict | None = None) -> str:
@@ -146,7 +203,7 @@ def write_report(d: Path) -> Path:
                                             "identifiable_share": "{:.2f}"}))
         ok = [s for s in summ if 0.80 <= s["coverage"] <= 0.97]
         parts.append(f"\nCoverage inside 80-97 %: {len(ok)} of {len(summ)} settings.\n")
-        for f in sorted(d.glob("twins_*.json")):
+        for f in sorted(p for p in d.glob("twins_*.json") if not p.name.startswith("twins_seq_")):
             mm = json.loads(f.read_text())
             parts.append(f"- {mm['case']}: {mm['solver_runs']} solver runs ({mm['design_runs']} design), "
                          f"{mm['wall_time_s']:.0f} s wall in all ({mm['solve_wall_s']:.0f} s solving, "
@@ -154,6 +211,32 @@ def write_report(d: Path) -> Path:
                          f"leave-one-out RMS: " + ", ".join(f"{k} {v['loo_rmse_mm']:.3g} mm ({v['components']} "
                                                              f"components)" for k, v in mm["emulators"].items())
                          + "\n")
+    sq = d / "twins_sequential.csv"
+    if sq.is_file():
+        summ = twin_summary(_read_csv(sq))
+        _write_csv(d / "twins_sequential_summary.csv", summ, SUMMARY_COLUMNS + SEQ_SUMMARY_EXTRA)
+        parts.append("\n## Two-stage twin study (the default calibration)\n")
+        parts.append("Per trial: the first stage's posterior on a shared 16-run Sobol design, then the trial's own "
+                     "8 solves (its first estimate, the +-0.5 deg neighbours, 3 Sobol points in the box around the "
+                     "first posterior) and the posterior from a local emulator on the box. The Cramer-Rao bound is "
+                     "the calibration's own, from the solves at the first estimate. Columns as above, plus the first "
+                     "stage's median error, width, width / bound and coverage, and the two factors by which the "
+                     "emulated likelihood's bound exceeds the data's at each stage (median): `pca` (sensitivity "
+                     "outside the emulated components, lost) and `emulator` (the emulator's variance added to the "
+                     "noise); the box's median width and the largest posterior mass at a cut edge of the box.\n")
+        cols = ["case", "data", "noise_mm", "param", "trials", "abs_error_median", "within_bar", "width_median",
+                "crb_width_median", "width_over_crb_median", "coverage", "coverage_ci_lo", "coverage_ci_hi",
+                "identifiable_share", "stage1_abs_error_median", "stage1_width_median", "stage1_width_over_crb_median",
+                "stage1_coverage", "stage1_crb_factor_pca_median", "stage1_crb_factor_emulator_median",
+                "crb_factor_pca_median", "crb_factor_emulator_median", "box_width_median", "box_edge_mass_max"]
+        parts.append(_md_table(summ, cols, {"noise_mm": "{:g}", "coverage": "{:.2f}", "within_bar": "{:.2f}",
+                                            "coverage_ci_lo": "{:.2f}", "coverage_ci_hi": "{:.2f}",
+                                            "identifiable_share": "{:.2f}", "stage1_coverage": "{:.2f}"}))
+        for f in sorted(d.glob("twins_seq_*.json")):
+            mm = json.loads(f.read_text())
+            parts.append(f"\n- {mm['case']}: {mm['solver_runs']} solver runs ({mm['design_runs']} first-stage design), "
+                         f"{mm['wall_time_s']:.0f} s wall in all ({mm['solve_wall_s']:.0f} s solving, "
+                         f"{mm['posterior_wall_s']:.0f} s of posteriors) on {mm['workers']} workers\n")
     ta = d / "titan2d_area_delta.csv"
     if ta.is_file():
         parts.append("\n## delta reproducing TITAN2D's final wetted area (k_ap = 1, phi at the case value)\n")

@@ -26,10 +26,13 @@ def fit_block_emulator(block: Block, design: np.ndarray, runs: Sequence[Run], sp
     return fit_emulator(design, Y, lo, hi, max_components=spec.max_components, seed=spec.seed)
 
 
-def posterior_from(spec: CalibrationSpec, pairs: Sequence[tuple], seed: Optional[int] = None) -> dict:
-    """Posterior of the angles given (block, emulator, observed values) triples... as pairs (emulator, block,
-    observed): grid, profiles, emcee samples and the per-parameter summary."""
-    lo, hi = spec.lo_hi()
+def posterior_from(spec: CalibrationSpec, pairs: Sequence[tuple], seed: Optional[int] = None,
+                   lo: Optional[Sequence[float]] = None, hi: Optional[Sequence[float]] = None) -> dict:
+    """Posterior of the angles given (emulator, block, observed values) triples: grid, profiles, emcee samples and
+    the per-parameter summary. The uniform prior is the bounds, or the box lo..hi inside them (the second stage)."""
+    if lo is None or hi is None:
+        lo, hi = spec.lo_hi()
+    lo, hi = [float(v) for v in lo], [float(v) for v in hi]
     logliks = [BlockLikelihood(em, obs / blk.scale, blk.noise) for em, blk, obs in pairs]
     lp = post.log_posterior_fn(logliks, lo, hi)
     axes, glp = post.evaluate_grid(lp, lo, hi, spec.profile_points if len(lo) == 2 else 8 * spec.profile_points)
@@ -41,7 +44,88 @@ def posterior_from(spec: CalibrationSpec, pairs: Sequence[tuple], seed: Optional
     for i, name in enumerate(spec.params):
         summ[name]["map_grid"] = float(axes[i][i_map[i]])
     return {"axes": axes, "grid": glp, "profiles": prof, "samples": s["samples"], "acceptance": s["acceptance"],
-            "autocorr": s["autocorr"], "summary": summ, "logpost": lp}
+            "autocorr": s["autocorr"], "summary": summ, "logpost": lp, "lo": lo, "hi": hi}
+
+
+# ---- the second stage: a box around the first posterior, solves in it, a local emulator ----------------------------
+def refine_box(samples: np.ndarray, spec: CalibrationSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The box of the second stage: per angle the first posterior's [q, 1 - q] quantiles (calibrate.refine_quantile)
+    widened by refine_pad of that span on each side, and at least the median +- fd_step_deg; inside the bounds."""
+    lo, hi = (np.asarray(v, float) for v in spec.lo_hi())
+    q = spec.refine_quantile
+    qlo, med, qhi = (np.quantile(samples, v, axis=0) for v in (q, 0.5, 1 - q))
+    pad = spec.refine_pad * (qhi - qlo)
+    blo = np.minimum(qlo - pad, med - spec.fd_step_deg)
+    bhi = np.maximum(qhi + pad, med + spec.fd_step_deg)
+    return np.clip(blo, lo, hi), np.clip(bhi, lo, hi)
+
+
+def refine_thetas(est: np.ndarray, box: tuple, spec: CalibrationSpec, seed_offset: int = 0) -> list:
+    """The second stage's angle sets: the first estimate, its +-fd_step neighbours (the Cramer-Rao sensitivities),
+    then refine_points scrambled-Sobol points in the box."""
+    lo, hi = spec.lo_hi()
+    pts = [np.asarray(est, float)] + post.fd_points(est, np.full(len(est), spec.fd_step_deg), lo, hi)
+    if spec.refine_points > 0:
+        b = {p: (float(a), float(c)) for p, a, c in zip(spec.params, *box)}
+        pts += list(design_points(b, spec.params, spec.refine_points, "sobol", spec.seed + 1 + seed_offset))
+    return pts
+
+
+def local_design(design: np.ndarray, box: tuple, min_points: int) -> np.ndarray:
+    """Indices of the design points inside the box, topped up with the nearest others (in box half-widths,
+    Chebyshev) to min_points."""
+    blo, bhi = (np.asarray(v, float) for v in box)
+    c, half = 0.5 * (blo + bhi), np.maximum(0.5 * (bhi - blo), 1e-9)
+    d = np.max(np.abs(np.asarray(design, float) - c) / half, axis=1)
+    inside = np.nonzero(d <= 1.0 + 1e-9)[0]
+    if len(inside) >= min_points:
+        return inside
+    return np.argsort(d, kind="stable")[:min_points]
+
+
+def box_edge_mass(samples: np.ndarray, box: tuple, spec: CalibrationSpec, share: float = 0.05) -> list:
+    """Per angle the posterior mass in the outer `share` of the box on a side that is not a bound of the prior: a
+    large value says the box cut the posterior (then widen calibrate.refine_pad or refine_quantile)."""
+    lo, hi = spec.lo_hi()
+    out = []
+    for i in range(samples.shape[1]):
+        a, b = float(box[0][i]), float(box[1][i])
+        w = share * (b - a)
+        m = 0.0
+        if a > lo[i] + 1e-9:
+            m += float(np.mean(samples[:, i] < a + w))
+        if b < hi[i] - 1e-9:
+            m += float(np.mean(samples[:, i] > b - w))
+        out.append(m)
+    return out
+
+
+def second_stage(spec: CalibrationSpec, blocks_obs: Sequence[tuple], design: np.ndarray, runs: Sequence[Run],
+                 box: tuple, seed: Optional[int] = None) -> dict:
+    """Local emulators on the design points in the box (all stages), the posterior on the box. blocks_obs: (block,
+    observed values) pairs. Returns the posterior dict plus the emulators and the design indices used."""
+    idx = local_design(design, box, spec.refine_min_points)
+    d_loc = np.asarray(design)[idx]
+    ems = []
+    for b, _ in blocks_obs:
+        Y = np.stack([b.extract(runs[i]) / b.scale for i in idx])
+        ems.append(fit_emulator(d_loc, Y, box[0], box[1], max_components=spec.max_components, seed=spec.seed))
+    pos = posterior_from(spec, [(em, b, obs) for em, (b, obs) in zip(ems, blocks_obs)], seed=seed,
+                         lo=box[0], hi=box[1])
+    # a flat profile over the box says "not identifiable" only where the box spans (nearly) the whole bounds: a box
+    # narrower than the bounds is itself the first stage's finding that the data exclude the rest
+    lo, hi = spec.lo_hi()
+    for i, name in enumerate(spec.params):
+        s = pos["summary"][name]
+        frac_box = (box[1][i] - box[0][i]) / (hi[i] - lo[i])
+        s["box"] = [float(box[0][i]), float(box[1][i])]
+        if frac_box < 0.9 and "flat misfit profile" in s["identifiability_reason"]:
+            reasons = [r for r in s["identifiability_reason"].split("; ") if not r.startswith("flat")]
+            s["identifiable"] = not reasons
+            s["identifiability_reason"] = "; ".join(reasons) if reasons else "bounded by the data"
+    pos["emulators"] = ems
+    pos["design_index"] = idx
+    return pos
 
 
 def crb_from_jacobians(jacs: Sequence[np.ndarray], noises: Sequence[float]) -> dict:
@@ -88,12 +172,15 @@ def prepare(cfg: Any) -> dict:
 
 
 def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> dict:
+    if str(cfg.calibrate.get("engine", "fv")) == "pinn":
+        from .pinn_engine import calibrate_pinn
+
+        return calibrate_pinn(cfg, out_dir, log=log)
     t0 = time.perf_counter()
     p = prepare(cfg)
     spec, case, ref, scene, blocks = p["spec"], p["case"], p["ref"], p["scene"], p["blocks"]
     out_dir = Path(out_dir)
     truth = None
-    n_runs = 0
     extra_runs = []
     if not blocks:  # synthetic twin at the case's own angles: P1-P10 sampled from the reference, plus noise
         truth = {k: float(case[k]) for k in spec.params}
@@ -101,7 +188,7 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
     design = design_points(spec.bounds, spec.params, spec.n_design, spec.design, spec.seed)
     t_solve = time.perf_counter()
     runs = solve_batch(case, ref, _theta_dicts(spec, design) + extra_runs, spec.workers)
-    n_runs += len(runs)
+    n_runs = len(runs)
     if truth is not None:
         truth_run = runs.pop()
         pts = scene.observation_points
@@ -120,17 +207,47 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
     pos = posterior_from(spec, [(em, b, b.observed) for em, b in zip(ems, blocks)])
     wall_post = time.perf_counter() - t_post
     lo, hi = spec.lo_hi()
+    est1 = np.array([pos["summary"][n]["estimate"] for n in spec.params])
+    stage1 = {n: {k: pos["summary"][n][k] for k in ("estimate", "interval_90", "width_90")} for n in spec.params}
+    refine_info = None
+    all_design, all_runs = np.asarray(design), list(runs)
+    fd, fd_runs = [], []
+    wall_refine = 0.0
+    if spec.refine:
+        # second stage: solves at the first estimate, around it and in a box around the first posterior; local
+        # emulators on the box's runs; the posterior on the box
+        t_ref = time.perf_counter()
+        box = refine_box(pos["samples"], spec)
+        new = refine_thetas(est1, box, spec)
+        new_runs = solve_batch(case, ref, _theta_dicts(spec, new), spec.workers)
+        n_runs += len(new_runs)
+        fd, fd_runs = new[1:1 + 2 * len(spec.params)], new_runs[1:1 + 2 * len(spec.params)]
+        all_design = np.concatenate([all_design, np.asarray(new)], axis=0)
+        all_runs += new_runs
+        wall_refine_solve = time.perf_counter() - t_ref
+        pos = second_stage(spec, [(b, b.observed) for b in blocks], all_design, all_runs, box)
+        ems = pos["emulators"]
+        wall_refine = time.perf_counter() - t_ref
+        refine_info = {"box": {n: [float(box[0][i]), float(box[1][i])] for i, n in enumerate(spec.params)},
+                       "runs": len(new_runs), "local_design_runs": int(len(pos["design_index"])),
+                       "solve_wall_s": wall_refine_solve, "wall_s": wall_refine,
+                       "box_edge_mass": dict(zip(spec.params, box_edge_mass(pos["samples"], box, spec))),
+                       "stage1": stage1}
+    plo, phi_ = pos["lo"], pos["hi"]
     sens = {}
     for em, b in zip(ems, blocks):
-        sens[b.name] = post.sobol_indices(lambda X, em=em: em.predict_scores(X)[0], spec.params, lo, hi,
+        sens[b.name] = post.sobol_indices(lambda X, em=em: em.predict_scores(X)[0], spec.params, plo, phi_,
                                           spec.sensitivity_n, spec.seed)
-    # the solver at the estimate (misfit, fitted deposit) and around it (finite-difference sensitivities)
+    # the solver at the estimate (misfit, fitted deposit); one stage: also around it (finite-difference
+    # sensitivities), two stages: those came with the second stage's solves around the first estimate
     est = np.array([pos["summary"][n]["estimate"] for n in spec.params])
-    step = np.full(len(est), spec.fd_step_deg)
-    fd = post.fd_points(est, step, lo, hi) if spec.crb else []
-    check = solve_batch(case, ref, _theta_dicts(spec, [est] + fd), spec.workers)
+    if not spec.refine:
+        fd = post.fd_points(est, np.full(len(est), spec.fd_step_deg), lo, hi) if spec.crb else []
+    check = solve_batch(case, ref, _theta_dicts(spec, [est] + ([] if spec.refine else fd)), spec.workers)
     n_runs += len(check)
     est_run = check[0]
+    if not spec.refine:
+        fd_runs = check[1:]
     misfit = {}
     for b in blocks:
         f = b.extract(est_run)
@@ -141,8 +258,8 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
                           "fitted": f.tolist() if b.size <= 40 else None,
                           "observed": b.observed.tolist() if b.size <= 40 else None}
     crb = None
-    if spec.crb:
-        jacs = [post.jacobian_from_points([b.extract(r) / b.scale for r in check[1:]], fd) for b in blocks]
+    if spec.crb and fd_runs:
+        jacs = [post.jacobian_from_points([b.extract(r) / b.scale for r in fd_runs], fd) for b in blocks]
         crb = crb_from_jacobians(jacs, [b.noise for b in blocks])
     wall = time.perf_counter() - t0
     summary = pos["summary"]
@@ -151,6 +268,7 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
             summary[n]["crb_sd"] = float(crb["sd"][i])
             summary[n]["crb_width_90"] = float(crb["width_90"][i])
             summary[n]["crb_width_90_conditional"] = float(crb["width_90_conditional"][i])
+            summary[n]["crb_at"] = float(fd[2 * i][i] + fd[2 * i + 1][i]) / 2 if fd else None
             w = crb["width_90"][i]
             summary[n]["width_over_crb"] = float(summary[n]["width_90"] / w) if w > 0 and math.isfinite(w) else None
         if truth is not None:
@@ -169,6 +287,7 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
         "observations": [{"name": b.name, "kind": b.kind, "n_values": b.size, "noise_sigma": b.noise,
                           "noise_unit": "mm" if b.kind in ("points", "map") else "sigma"} for b in blocks],
         "synthetic_truth": truth,
+        "design": {"stage1": spec.design, "stage1_runs": int(len(design)), "refine": refine_info},
         "emulator": {b.name: {"components": em.k, "explained_variance": em.explained,
                               "loo_rmse_whitened": em.loo_rmse,
                               "loo_rmse_unit": "mm" if b.kind in ("points", "map") else "sigma",
@@ -176,20 +295,22 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
                      for em, b in zip(ems, blocks)},
         "sensitivity_sobol": sens,
         # the largest value each observed quantity reached over the design (says whether a value is reachable)
-        "design_max": {b.name: float(np.max([np.max(b.extract(r)) for r in runs])) for b in blocks},
+        "design_max": {b.name: float(np.max([np.max(b.extract(r)) for r in all_runs])) for b in blocks},
         "mcmc": {"walkers": spec.n_walkers, "steps": spec.n_steps, "burn": spec.n_burn,
                  "acceptance": pos["acceptance"], "autocorr_steps": pos["autocorr"],
                  "samples": int(len(pos["samples"]))},
-        "cost": {"solver_runs": n_runs, "solver_runs_from_cache": int(sum(r.from_cache for r in runs + check)),
-                 "design_runs": len(design), "workers": spec.workers, "wall_time_s": wall,
-                 "design_wall_s": wall_design, "emulator_fit_s": wall_fit, "posterior_s": wall_post},
+        "cost": {"solver_runs": n_runs, "solver_runs_from_cache": int(sum(r.from_cache for r in all_runs + check)),
+                 "design_runs": int(len(design)), "refine_runs": int(len(all_runs) - len(design)),
+                 "workers": spec.workers, "wall_time_s": wall, "design_wall_s": wall_design,
+                 "emulator_fit_s": wall_fit, "posterior_s": wall_post, "refine_wall_s": wall_refine},
         "reference": {k: ref.get(k) for k in ("dx", "order", "limiter", "earth_pressure", "stopping")},
     }
-    write_outputs(out_dir, spec, report, design, runs, pos, blocks, check, truth)
+    write_outputs(out_dir, spec, report, all_design, all_runs, pos, blocks, check, truth, n_stage1=len(design))
     return report
 
 
-def write_outputs(out_dir: Path, spec, report: dict, design, runs, pos, blocks, check, truth) -> None:
+def write_outputs(out_dir: Path, spec, report: dict, design, runs, pos, blocks, check, truth,
+                  n_stage1: Optional[int] = None) -> None:
     from ..io import write_text
     from . import figures
 
@@ -199,13 +320,16 @@ def write_outputs(out_dir: Path, spec, report: dict, design, runs, pos, blocks, 
     write_text(out_dir / "calibration.json", json.dumps(report, indent=2, default=float) + "\n")
     lines = [",".join(spec.params)] + [",".join(f"{v:.6g}" for v in row) for row in pos["samples"]]
     write_text(out_dir / "posterior_samples.csv", "\n".join(lines) + "\n")
-    lines = [",".join(list(spec.params) + ["wall_s", "from_cache", "hash"])]
-    for row, r in zip(design, runs):
-        lines.append(",".join([f"{v:.6g}" for v in row] + [f"{r.wall_s:.3f}", str(int(r.from_cache)), r.hash]))
+    lines = [",".join(list(spec.params) + ["stage", "wall_s", "from_cache", "hash"])]
+    n1 = len(design) if n_stage1 is None else n_stage1
+    for k, (row, r) in enumerate(zip(design, runs)):
+        lines.append(",".join([f"{v:.6g}" for v in row] + [str(1 if k < n1 else 2), f"{r.wall_s:.3f}",
+                                                            str(int(r.from_cache)), r.hash]))
     write_text(out_dir / "design.csv", "\n".join(lines) + "\n")
     figures.profile_figure(fig_dir / "misfit_profiles.png", spec.params, pos["axes"], pos["profiles"],
                            report["parameters"], truth)
-    figures.pairs_figure(fig_dir / "posterior_pairs.png", spec.params, pos["samples"], spec.bounds, truth)
+    box = {n: (a, b) for n, a, b in zip(spec.params, pos.get("lo", spec.lo_hi()[0]), pos.get("hi", spec.lo_hi()[1]))}
+    figures.pairs_figure(fig_dir / "posterior_pairs.png", spec.params, pos["samples"], box, truth)
     for b in blocks:
         figures.fit_figure(fig_dir / f"fit_{b.name}.png", b, b.extract(check[0]), check[0])
 
@@ -220,6 +344,9 @@ def final_lines(report: dict, out_dir: Path) -> list:
         lines.append(f"  {n} = {s['estimate']:.3f} deg, 90 % interval [{lo:.3f}, {hi:.3f}] "
                      f"(width {s['width_90']:.3f}{extra}){flag}")
     c = report["cost"]
+    if c.get("refine_runs"):
+        lines.append(f"  design: {c['design_runs']} runs over the bounds, then {c['refine_runs']} around the first "
+                     "posterior (second stage)")
     lines.append(f"  cost: {c['solver_runs']} solver runs ({c['solver_runs_from_cache']} from cache), "
                  f"{c['wall_time_s']:.1f} s wall on {c['workers']} worker(s)")
     lines.append(f"  figures: {out_dir / 'figures'}")

@@ -43,6 +43,12 @@ class CalibrationSpec:
     max_components: int = 12
     sensitivity_n: int = 256
     identifiable_max_fraction: float = 0.6
+    # the second, sequential stage: solves around the first posterior, a local emulator there (run.refine_box)
+    refine: bool = True
+    refine_points: int = 3  # space-filling solves in the box, beside the estimate and its +-fd_step neighbours
+    refine_min_points: int = 8  # the local emulator's least design size (nearest first-stage runs fill it)
+    refine_quantile: float = 0.005  # the box spans the first posterior's [q, 1 - q] quantiles ...
+    refine_pad: float = 0.25  # ... widened by this share of that span on each side
     extra: dict = field(default_factory=dict)
 
     def lo_hi(self) -> tuple[list, list]:
@@ -95,8 +101,6 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
     engine = str(cfg.get("engine", "fv"))
     if engine not in ENGINES:
         raise ValueError(f"calibrate.engine={engine!r}; expected one of {', '.join(ENGINES)}")
-    if engine == "pinn":
-        raise ValueError("calibrate.engine=pinn is planned, not implemented yet; use calibrate.engine=fv")
     design = str(cfg.get("design", "sobol"))
     if design not in DESIGNS:
         raise ValueError(f"calibrate.design={design!r}; expected one of {', '.join(DESIGNS)}")
@@ -120,6 +124,12 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         max_components=_num(cfg, "max_components", 12, int),
         sensitivity_n=_num(cfg, "sensitivity_n", 256, int),
         identifiable_max_fraction=_num(cfg, "identifiable_max_fraction", 0.6),
+        refine=bool(cfg.get("refine", True)),
+        refine_points=_num(cfg, "refine_points", 3, int),
+        refine_min_points=_num(cfg, "refine_min_points", 8, int),
+        refine_quantile=_num(cfg, "refine_quantile", 0.005),
+        refine_pad=_num(cfg, "refine_pad", 0.25),
+        extra={"pinn": dict(cfg.get("pinn") or {})},
     )
     if spec.noise_mm < 0:
         raise ValueError(f"calibrate.noise_mm must be >= 0, got {spec.noise_mm}")
@@ -136,4 +146,8 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         raise ValueError("calibrate: fd_step_deg must be > 0 and profile_points >= 5")
     if not 0 < spec.identifiable_max_fraction <= 1:
         raise ValueError("calibrate.identifiable_max_fraction must be in (0, 1]")
+    if spec.refine_points < 0 or spec.refine_min_points < 2 * len(names) + 2:
+        raise ValueError(f"calibrate: refine_points must be >= 0 and refine_min_points >= {2 * len(names) + 2}")
+    if not 0 < spec.refine_quantile < 0.5 or spec.refine_pad < 0:
+        raise ValueError("calibrate: refine_quantile must be in (0, 0.5) and refine_pad >= 0")
     return spec

@@ -23,14 +23,44 @@ import numpy as np
 from . import posterior as post
 from .forward import design_points, grid_for, scene_for, solve_batch
 from .observations import map_block, noisy, points_block
-from .run import _theta_dicts, crb_from_jacobians, fit_block_emulator, posterior_from
+from .run import (_theta_dicts, box_edge_mass, crb_from_jacobians, fit_block_emulator, posterior_from, refine_box,
+                  refine_thetas, second_stage)
 from .spec import _plain, spec_from_config
 
 COLUMNS = ("case", "trial", "data", "noise_mm", "param", "truth", "estimate", "q05", "q95", "width_90", "error",
            "covered", "crb_width_90", "crb_width_90_conditional", "width_over_crb", "identifiable",
            "emulator_loo_rmse_mm", "posterior_wall_s")
 
+# the two-stage study (calibrate.refine=true) adds these: the first stage's interval, the second stage's box, and
+# the two factors by which the width exceeds the Cramer-Rao bound (width_factors) at each stage
+SEQ_COLUMNS = COLUMNS + ("stage1_estimate", "stage1_q05", "stage1_q95", "stage1_width_90", "stage1_covered",
+                         "stage1_crb_factor_pca", "stage1_crb_factor_emulator", "crb_factor_pca",
+                         "crb_factor_emulator", "box_lo", "box_hi", "box_edge_mass", "local_design_runs",
+                         "stage1_posterior_wall_s")
+
 _STATE: dict = {}
+
+
+def width_factors(em, J: np.ndarray, theta: np.ndarray, noise: float) -> list:
+    """Per angle, two factors >= 1 by which the emulated likelihood's Cramer-Rao width exceeds the data's:
+    `pca`: the bound from the sensitivities' part inside the emulated components (W W^T J) over the bound from all
+    of J (information in the discarded components is lost); `emulator`: the bound with the emulator's variance
+    added to the noise in those components over the bound with the noise alone. J: whitened sensitivities (m, d)
+    from the solver; nan with exact data."""
+    d = J.shape[1]
+    if noise <= 0:
+        return [(math.nan, math.nan)] * d
+    a = em.W.T @ J  # (k, d): the emulated components' sensitivities
+    _, var = em.predict_scores(np.atleast_2d(theta))
+    w_full = post.cramer_rao(J, noise)["width_90"]
+    w_pca = post.cramer_rao(a, noise)["width_90"]
+    w_em = post.cramer_rao(a, np.sqrt(noise**2 + var[0]))["width_90"]
+    out = []
+    for i in range(d):
+        f1 = w_pca[i] / w_full[i] if w_full[i] > 0 and math.isfinite(w_full[i]) else math.nan
+        f2 = w_em[i] / w_pca[i] if w_pca[i] > 0 and math.isfinite(w_pca[i]) else math.nan
+        out.append((float(f1), float(f2)))
+    return out
 
 
 def farthest_points(mask: np.ndarray, x: np.ndarray, y: np.ndarray, n: int, start: tuple) -> np.ndarray:
@@ -87,6 +117,91 @@ def _task(args: tuple) -> list:
     return rows
 
 
+def _observe(trial: int, kind: str, noise: float) -> np.ndarray:
+    st = _STATE
+    spec = st["spec"]
+    block = st["blocks"][kind]
+    rng = np.random.default_rng([spec.seed, trial, st["kinds"].index(kind), int(round(noise * 1000))])
+    return noisy(block.extract(st["truth_runs"][trial]), block.scale, noise, rng)
+
+
+def _task_stage1(args: tuple) -> dict:
+    """Two-stage study, first stage of one trial x data kind x noise: the posterior on the shared design's
+    emulator, the box and the second stage's angle sets."""
+    trial, kind, noise = args
+    st = _STATE
+    spec = st["spec"]
+    block = st["blocks"][kind]
+    block.noise = noise
+    obs = _observe(trial, kind, noise)
+    t0 = time.perf_counter()
+    pos = posterior_from(spec, [(st["emulators"][kind], block, obs)], seed=spec.seed + trial)
+    wall = time.perf_counter() - t0
+    est = np.array([pos["summary"][n]["estimate"] for n in spec.params])
+    box = refine_box(pos["samples"], spec)
+    return {"args": args, "obs": obs, "summary": pos["summary"], "est": est, "box": box, "wall": wall,
+            "thetas": refine_thetas(est, box, spec, seed_offset=trial)}
+
+
+def _task_stage2(args: tuple) -> list:
+    """Two-stage study, second stage: local emulator on the box, posterior, the bound from the solves at the first
+    estimate +- fd_step, the width factors at both stages (sensitivities: those solves)."""
+    i_task, = args
+    st = _STATE
+    spec = st["spec"]
+    s1 = st["stage1"][i_task]
+    trial, kind, noise = s1["args"]
+    block = st["blocks"][kind]
+    block.noise = noise
+    runs2 = st["stage2_runs"][i_task]
+    design = np.concatenate([st["design"], np.asarray(s1["thetas"])], axis=0)
+    runs = list(st["design_runs"]) + list(runs2)
+    t0 = time.perf_counter()
+    pos = second_stage(spec, [(block, s1["obs"])], design, runs, s1["box"], seed=spec.seed + trial)
+    wall = time.perf_counter() - t0
+    m2 = 2 * len(spec.params)
+    fd, fd_runs = s1["thetas"][1:1 + m2], runs2[1:1 + m2]
+    J = post.jacobian_from_points([block.extract(r) / block.scale for r in fd_runs], fd)
+    crb = crb_from_jacobians([J], [noise])
+    Jw = J / noise if noise > 0 else None
+    est2 = np.array([pos["summary"][n]["estimate"] for n in spec.params])
+    f1 = width_factors(st["emulators"][kind], J, s1["est"], noise)
+    f2 = width_factors(pos["emulators"][0], J, est2, noise)
+    edge = box_edge_mass(pos["samples"], s1["box"], spec)
+    rows = []
+    for i, name in enumerate(spec.params):
+        s, a = pos["summary"][name], s1["summary"][name]
+        tv = st["truths"][trial][i]
+        if Jw is not None:
+            fii = float(Jw[:, i] @ Jw[:, i])
+            cond = 2 * post.Z90 / math.sqrt(fii) if fii > 0 else math.inf
+        else:
+            cond = 0.0
+        w = float(crb["width_90"][i])
+        rows.append({"case": st["case"], "trial": trial, "data": kind, "noise_mm": noise, "param": name,
+                     "truth": tv, "estimate": s["estimate"], "q05": s["interval_90"][0], "q95": s["interval_90"][1],
+                     "width_90": s["width_90"], "error": s["estimate"] - tv,
+                     "covered": int(s["interval_90"][0] <= tv <= s["interval_90"][1]), "crb_width_90": w,
+                     "crb_width_90_conditional": cond,
+                     "width_over_crb": s["width_90"] / w if w > 0 and math.isfinite(w) else float("nan"),
+                     "identifiable": int(s["identifiable"]), "emulator_loo_rmse_mm": pos["emulators"][0].loo_rmse,
+                     "posterior_wall_s": wall, "stage1_estimate": a["estimate"], "stage1_q05": a["interval_90"][0],
+                     "stage1_q95": a["interval_90"][1], "stage1_width_90": a["width_90"],
+                     "stage1_covered": int(a["interval_90"][0] <= tv <= a["interval_90"][1]),
+                     "stage1_crb_factor_pca": f1[i][0], "stage1_crb_factor_emulator": f1[i][1],
+                     "crb_factor_pca": f2[i][0], "crb_factor_emulator": f2[i][1],
+                     "box_lo": float(s1["box"][0][i]), "box_hi": float(s1["box"][1][i]), "box_edge_mass": edge[i],
+                     "local_design_runs": int(len(pos["design_index"])), "stage1_posterior_wall_s": s1["wall"]})
+    return rows
+
+
+def _pool_map(fn, tasks: list, workers: int, chunksize: int = 4) -> list:
+    if workers > 1 and len(tasks) > 1:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("fork")) as pool:
+            return list(pool.map(fn, tasks, chunksize=chunksize))
+    return [fn(a) for a in tasks]
+
+
 def run_twins(cfg: Any, out_dir: Path) -> dict:
     from ..io import write_text
 
@@ -113,7 +228,10 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
     truths = lo_t + rng.random((n_trials, len(spec.params))) * (hi_t - lo_t)
     design = design_points(spec.bounds, spec.params, spec.n_design, spec.design, spec.seed)
     step = np.full(len(spec.params), spec.fd_step_deg)
-    fd = [post.fd_points(t, step, lo, hi) for t in truths]
+    sequential = spec.refine
+    # one stage: the bound at the truth (its +-fd_step neighbours solved here); two stages: at the first estimate,
+    # from the second stage's own solves (what a calibration reports)
+    fd = [] if sequential else [post.fd_points(t, step, lo, hi) for t in truths]
     thetas = list(design) + list(truths) + [p for f in fd for p in f]
     t_solve = time.perf_counter()
     runs = solve_batch(case, ref, _theta_dicts(spec, thetas), spec.workers)
@@ -136,39 +254,58 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
     wall_fit = time.perf_counter() - t_fit
     jac = {k: [] for k in kinds}
     m2 = 2 * len(spec.params)
-    for i in range(nt):
+    for i in range(nt if not sequential else 0):
         fr = f_runs[i * m2:(i + 1) * m2]
         for k in kinds:
             jac[k].append(post.jacobian_from_points([blocks[k].extract(r) / blocks[k].scale for r in fr], fd[i]))
     _STATE.clear()
     _STATE.update(spec=spec, blocks=blocks, emulators=ems, truth_runs=t_runs, jacobians=jac, truths=truths,
-                  case=case.get("name"), kinds=kinds)
+                  case=case.get("name"), kinds=kinds, design=np.asarray(design), design_runs=d_runs)
     tasks = [(t, k, nz) for t in range(nt) for k in kinds for nz in noises]
     t_post = time.perf_counter()
-    if spec.workers > 1:
-        with ProcessPoolExecutor(max_workers=spec.workers, mp_context=get_context("fork")) as pool:
-            results = list(pool.map(_task, tasks, chunksize=4))
+    n_solved = len(runs)
+    wall_solve2 = 0.0
+    if not sequential:
+        results = _pool_map(_task, tasks, spec.workers)
+        columns, stem = COLUMNS, "twins"
     else:
-        results = [_task(a) for a in tasks]
-    wall_post = time.perf_counter() - t_post
+        stage1 = _pool_map(_task_stage1, tasks, spec.workers)
+        t_s2 = time.perf_counter()
+        flat = [th for s1 in stage1 for th in s1["thetas"]]
+        runs2 = solve_batch(case, ref, _theta_dicts(spec, flat), spec.workers)
+        wall_solve2 = time.perf_counter() - t_s2
+        n_solved += len(runs2)
+        k = 0
+        per_task = []
+        for s1 in stage1:
+            per_task.append(runs2[k:k + len(s1["thetas"])])
+            k += len(s1["thetas"])
+        _STATE.update(stage1=stage1, stage2_runs=per_task)
+        results = _pool_map(_task_stage2, [(i,) for i in range(len(stage1))], spec.workers)
+        runs = runs + runs2
+        columns, stem = SEQ_COLUMNS, "twins_seq"
+    wall_post = time.perf_counter() - t_post - wall_solve2
     rows = [r for res in results for r in res]
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    lines = [",".join(COLUMNS)] + [",".join(_fmt(r[c]) for c in COLUMNS) for r in rows]
-    write_text(out_dir / f"twins_{case.get('name')}.csv", "\n".join(lines) + "\n")
+    lines = [",".join(columns)] + [",".join(_fmt(r[c]) for c in columns) for r in rows]
+    write_text(out_dir / f"{stem}_{case.get('name')}.csv", "\n".join(lines) + "\n")
     wall = time.perf_counter() - t0
-    meta = {"case": case.get("name"), "trials": nt, "design_runs": nd, "solver_runs": len(runs),
+    meta = {"case": case.get("name"), "trials": nt, "design_runs": nd, "solver_runs": n_solved,
             "solver_runs_from_cache": int(sum(r.from_cache for r in runs)), "workers": spec.workers,
-            "wall_time_s": wall, "solve_wall_s": wall_solve, "emulator_fit_s": wall_fit, "posterior_wall_s": wall_post,
+            "wall_time_s": wall, "solve_wall_s": wall_solve + wall_solve2, "emulator_fit_s": wall_fit,
+            "posterior_wall_s": wall_post, "sequential": sequential,
+            "refine": {"points": spec.refine_points, "min_points": spec.refine_min_points,
+                       "quantile": spec.refine_quantile, "pad": spec.refine_pad} if sequential else None,
             "emulators": {k: {"components": e.k, "loo_rmse_mm": e.loo_rmse, "explained": e.explained}
                           for k, e in ems.items()},
             "truths": truths.tolist(), "noise_mm": noises, "data": kinds,
             "mcmc": {"walkers": spec.n_walkers, "steps": spec.n_steps, "burn": spec.n_burn}}
-    write_text(out_dir / f"twins_{case.get('name')}.json", json.dumps(meta, indent=2) + "\n")
+    write_text(out_dir / f"{stem}_{case.get('name')}.json", json.dumps(meta, indent=2) + "\n")
     from .report import twin_summary
 
     summ = twin_summary(rows)
-    print(f"twin study {case.get('name')}: {len(rows)} rows in {out_dir / ('twins_' + str(case.get('name')) + '.csv')}"
+    print(f"twin study {case.get('name')}: {len(rows)} rows in {out_dir / (stem + '_' + str(case.get('name')) + '.csv')}"
           f" ({len(runs)} solver runs, {wall:.0f} s wall)")
     for s in summ:
         print(f"  {s['data']:8s} {s['noise_mm']:>3g} mm {s['param']:9s} |err| med {s['abs_error_median']:.3f} deg, "
