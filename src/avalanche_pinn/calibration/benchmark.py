@@ -49,18 +49,28 @@ def main(argv: list | None = None) -> int:
         print(p.stdout.strip())
         rep = json.loads((run_dir / "calibration.json").read_text())
     c = rep["cost"]
+    refine = (rep.get("design") or {}).get("refine")
     row = {"case": a.case, "params": "delta_deg+phi_deg", "observations": "P1-P10", "workers": a.workers,
+           "design": f"two stages: {c['design_runs']} + {c['refine_runs']}" if refine else f"one stage: {c['design_runs']}",
            "wall_s": round(wall, 2), "calibration_wall_s": round(c["wall_time_s"], 2),
            "design_wall_s": round(c["design_wall_s"], 2), "emulator_fit_s": round(c["emulator_fit_s"], 2),
-           "posterior_s": round(c["posterior_s"], 2), "solver_runs": c["solver_runs"],
+           "posterior_s": round(c["posterior_s"], 2), "refine_wall_s": round(c.get("refine_wall_s", 0.0), 2),
+           "solver_runs": c["solver_runs"],
            "from_cache": c["solver_runs_from_cache"], "dx_m": rep["reference"]["dx"], "target_s": 120,
-           "load_avg_1min_before": round(load, 2), "cpu": cpu_name().replace(",", " "), "cores": os.cpu_count()}
+           "load_avg_1min_before": round(load, 2), "load_avg_1min_after": round(os.getloadavg()[0], 2),
+           "delta_estimate": round(rep["parameters"]["delta_deg"]["estimate"], 3),
+           "delta_q05": round(rep["parameters"]["delta_deg"]["interval_90"][0], 3),
+           "delta_q95": round(rep["parameters"]["delta_deg"]["interval_90"][1], 3),
+           "phi_identifiable": rep["parameters"]["phi_deg"]["identifiable"],
+           "cpu": cpu_name().replace(",", " "), "cores": os.cpu_count()}
     out.mkdir(parents=True, exist_ok=True)
     path = out / "benchmark.csv"
     header = ",".join(row)
     lines = path.read_text().splitlines() if path.is_file() else [header]
-    if lines[0] != header:
-        lines = [header]
+    if lines[0] != header:  # older rows keep their values under the same column names; new columns left empty
+        old_cols = lines[0].split(",")
+        old = [dict(zip(old_cols, ln.split(","))) for ln in lines[1:] if ln.strip()]
+        lines = [header] + [",".join(o.get(k, "") for k in row) for o in old]
     lines.append(",".join(str(v) for v in row.values()))
     from ..io import write_text
 
