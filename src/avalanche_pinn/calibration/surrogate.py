@@ -34,6 +34,7 @@ class Emulator:
     loo_rmse: float  # leave-one-out RMS error per value (whitened units), truncation included
     loo_rmse_components: np.ndarray  # (k,)
     explained: float  # share of the design variance in the retained components
+    floor: bool = True  # the predictive variance never below the component's leave-one-out error (predict_scores)
 
     @property
     def k(self) -> int:
@@ -61,7 +62,7 @@ class Emulator:
         var = (var * (self.y_std**2 * self.var_scale)[:, None]).T
         # never below the component's leave-one-out mean square error: near the design points the GP's variance
         # shrinks to its nugget, while its error between them is what LOO measures (matters with exact data)
-        return mean, np.maximum(var, self.loo_rmse_components[None, :] ** 2)
+        return mean, (np.maximum(var, self.loo_rmse_components[None, :] ** 2) if self.floor else var)
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
         """Emulated whitened outputs (b, m)."""
