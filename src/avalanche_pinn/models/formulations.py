@@ -48,10 +48,12 @@ class Formulation:
         if scene.dimension == 1:
             self.constants = scene.constants(float(physics_cfg["sign_smoothing"]))
         else:
-            self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
+            self.constants = Constants2D.from_scene(scene, velocity_smoothing(scene, physics_cfg),
                                                     float(physics_cfg["shear_smoothing"]),
                                                     str(physics_cfg["friction_law"]))
         self.edge_width = 0.0  # a pile's rim smoothing the network starts from (m; 0: the scene's own h0)
+        # the pde term's gradient shared between this many quantile windows of the collocation times (0: plain mean)
+        self.pde_time_windows = int(loss_cfg.get("pde_time_windows", 0) or 0)
 
     def build_network(self) -> nn.Module:
         raise NotImplementedError
@@ -72,6 +74,14 @@ class Formulation:
                    pde_loss: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, torch.Tensor]:
         """Each active term's value; `pde_loss(coords)` is the (possibly compiled) weighted mean squared residual."""
         raise NotImplementedError
+
+    def pde_mean(self, pointwise: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
+        """The pde term from the (weighted) squared residual at each point: the plain mean, or with
+        loss.pde_time_windows > 0 the mean whose gradient is shared equally between the time windows
+        (time_window_balanced_mean)."""
+        if self.pde_time_windows <= 0:
+            return pointwise.mean()
+        return time_window_balanced_mean(pointwise, coords[:, -1], self.pde_time_windows)
 
     def label_region(self) -> LabelRegion | None:
         """Where the collocation points are drawn in label space (None: over the domain, in x)."""
@@ -243,6 +253,31 @@ class FlowMapFormulation(Formulation):
         """On a label lattice of 2/5 of the grid's cell (FlowMapNetwork.residual_moments_over_time)."""
         spacing = min(float(x[1] - x[0]), float(y[1] - y[0])) / 2.5
         return net.residual_moments_over_time(t, self.constants, spacing)
+
+
+def velocity_smoothing(scene, physics_cfg) -> float:
+    """w_U (m/s): physics.velocity_smoothing, or with velocity_smoothing_relative > 0 that fraction of sqrt(g_z H0)."""
+    relative = float(physics_cfg.get("velocity_smoothing_relative", 0.0) or 0.0)
+    if relative > 0:
+        return relative * math.sqrt(scene.g_z * scene.H0)
+    return float(physics_cfg["velocity_smoothing"])
+
+
+def time_window_balanced_mean(pointwise: torch.Tensor, t: torch.Tensor, n_windows: int) -> torch.Tensor:
+    """The mean of `pointwise`, with a gradient shared equally between n_windows windows of the times t.
+
+    The points are split by rank in t into n_windows windows of (nearly) equal count. With m_k each window's mean and
+    m the plain mean, the value is m * mean_k(m_k / sg(m_k)) (sg: detached), which equals m, and whose gradient is
+    m * mean_k(grad m_k / m_k): each window's relative decrease counts the same, whatever its residual's size."""
+    n = pointwise.numel()
+    k = max(1, min(int(n_windows), n))
+    window = torch.empty(n, dtype=torch.long, device=pointwise.device)
+    window[torch.argsort(t.detach())] = torch.arange(n, device=pointwise.device) * k // n
+    sums = torch.zeros(k, dtype=pointwise.dtype, device=pointwise.device).index_add(0, window, pointwise)
+    counts = torch.bincount(window, minlength=k).to(pointwise.dtype)
+    means = sums / counts
+    scale = means.detach().clamp_min(torch.finfo(pointwise.dtype).tiny)
+    return pointwise.detach().mean() * (means / scale).mean()
 
 
 def build_formulation(scene, model_cfg, physics_cfg, loss_cfg) -> Formulation:

@@ -54,10 +54,23 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     "late_only": (),
     "projection_late_only": ("physics.friction_law=projection",),
     "projection_w_U_x10_late_only": ("physics.friction_law=projection", "physics.velocity_smoothing=0.01"),
+    # the formulation the diagnosis calls for: the pde term's gradient shared equally between 4 quantile windows of
+    # the collocation times (loss.pde_time_windows), and the projection's rest bowl widened to w_U = 0.05 sqrt(g_z H0)
+    # (0.073 m/s on C4, above every creep speed measured) with physics.velocity_smoothing_relative
+    "window4": ("loss.pde_time_windows=4",),
+    "projection_window4": ("physics.friction_law=projection", "loss.pde_time_windows=4"),
+    "projection_wide": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05"),
+    "projection_wide_late_only": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05"),
+    "projection_wide_window4": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05",
+                                "loss.pde_time_windows=4"),
 }
+# the settings `fixed-point` runs without --settings: the first seven, which the first study ran
+DEFAULT_SETTINGS = ("preset", "projection", "w_U_x10", "no_volume", "projection_no_volume", "late_only",
+                    "projection_late_only")
 # settings whose PDE term sees only the collocation points at t >= this (the reference's resting deposit): is it
 # the late residual itself that moves the deposit, or the early collapse's through the shared weights?
-POINTS_FROM = {"late_only": 0.47, "projection_late_only": 0.47, "projection_w_U_x10_late_only": 0.47}
+POINTS_FROM = {"late_only": 0.47, "projection_late_only": 0.47, "projection_w_U_x10_late_only": 0.47,
+               "projection_wide_late_only": 0.47}
 EVAL_TIMES = (0.05, 0.1, 0.23, 0.47, 0.7, 0.95)  # the fixed-point test's scoring snapshots
 LATE_TIME = 0.47  # from here the reference is at rest everywhere (its speed is exactly 0)
 REGIONS = ("wet", "ref_moving", "ref_rest", "ref_dry")
@@ -374,19 +387,39 @@ def term_gradients(module, points) -> list[dict]:
             for k, g in grads.items()]
 
 
+def fitted_state(case: str, seed: int, fit_steps: int, fit_batch: int, extra: Sequence[str], ref,
+                 cache: Path | None = None) -> tuple[dict, list[dict], float]:
+    """(state dict, fit history, fit seconds) of the preset's network fitted to the reference from the seed. With a
+    cache folder, a fit of the same case, seed, steps, batch and overrides is read from there (the fit is
+    deterministic on one thread: the same weights; its seconds are those it took when it ran) or written there."""
+    path = None
+    if cache is not None:
+        tag = "_".join(e.replace("=", "-").replace("/", "-") for e in extra)
+        path = Path(cache) / f"fit_{case}_seed{seed}_{fit_steps}x{fit_batch}{'_' + tag if tag else ''}.pt"
+        if path.is_file():
+            saved = torch.load(path, weights_only=False)
+            return saved["state"], saved["history"], float(saved["fit_time_s"])
+    _, scene, base, _ = build(case, seed, tuple(extra), ref)
+    torch.manual_seed(seed)
+    started = time.perf_counter()
+    fit = fit_to_reference(base.net, ref, scene, fit_steps, fit_batch, seed)
+    fit_time = time.perf_counter() - started
+    state = copy.deepcopy(base.net.state_dict())
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        torch.save({"state": state, "history": fit, "fit_time_s": fit_time}, path)
+    return state, fit, fit_time
+
+
 def fixed_point(case: str, seeds: Sequence[int], settings: Sequence[str], fit_steps: int, fit_batch: int,
-                steps: int, every: int, extra: Sequence[str] = (), log=print) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+                steps: int, every: int, extra: Sequence[str] = (), log=print, fit_cache: Path | None = None
+                ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     """fixed_point.csv (per seed, setting and record step), fit.csv, gradients.csv (at the fitted state)."""
     _, ref = dense_reference(case)
     records, fits, gradients = [], [], []
     for seed in seeds:
-        _, scene, base, _ = build(case, seed, tuple(extra), ref)
-        torch.manual_seed(seed)
-        started = time.perf_counter()
-        fit = fit_to_reference(base.net, ref, scene, fit_steps, fit_batch, seed)
-        fit_time = time.perf_counter() - started
+        fitted, fit, fit_time = fitted_state(case, seed, fit_steps, fit_batch, extra, ref, fit_cache)
         fits += [{"seed": seed, **row} for row in fit]
-        fitted = copy.deepcopy(base.net.state_dict())
         log(f"seed {seed}: fitted in {fit_time:.0f} s (loss h {fit[-1]['loss_h']:.2e}, u {fit[-1]['loss_u']:.2e})")
         for setting in settings:
             cfg, scene, module, dm = build(case, seed, (*extra, *SETTINGS[setting]), ref)
@@ -599,8 +632,10 @@ def main(argv: list[str] | None = None) -> int:
     y.add_argument("--run", help="a finished 2D Eulerian train.py run folder to score beside the reference")
     fp = sub.add_parser("fixed-point", help="fit to the reference, then train on the physics loss alone")
     fp.add_argument("--seeds", type=int, nargs="+", default=[0])
-    fp.add_argument("--settings", nargs="+", default=[k for k in SETTINGS if k != "projection_w_U_x10_late_only"],
-                    help=f"of: {', '.join(SETTINGS)} (default: all but the last)")
+    fp.add_argument("--settings", nargs="+", default=list(DEFAULT_SETTINGS),
+                    help=f"of: {', '.join(SETTINGS)} (default: {', '.join(DEFAULT_SETTINGS)})")
+    fp.add_argument("--fit-cache", help="a folder where each seed's fitted weights are kept and read back (the fit "
+                                        "is deterministic; it then runs once per seed)")
     fp.add_argument("--fit-steps", type=int, default=5000)
     fp.add_argument("--fit-batch", type=int, default=8192)
     fp.add_argument("--steps", type=int, default=300)
@@ -645,7 +680,8 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "fixed-point":
         records, fits, gradients = fixed_point(args.case, args.seeds, args.settings, args.fit_steps, args.fit_batch,
                                                args.steps, args.every,
-                                               [f"data.n_collocation={args.collocation}"] if args.collocation else [])
+                                               [f"data.n_collocation={args.collocation}"] if args.collocation else [],
+                                               fit_cache=Path(args.fit_cache) if args.fit_cache else None)
         # rows of other seeds / settings already there are kept (seeds run one invocation at a time)
         for name, frame, keys in (("fixed_point.csv", records, ["seed", "setting"]), ("fit.csv", fits, ["seed"]),
                                   ("gradients.csv", gradients, ["seed", "setting"])):
