@@ -101,7 +101,7 @@ def box_edge_mass(samples: np.ndarray, box: tuple, spec: CalibrationSpec, share:
 
 
 def second_stage(spec: CalibrationSpec, blocks_obs: Sequence[tuple], design: np.ndarray, runs: Sequence[Run],
-                 box: tuple, seed: Optional[int] = None) -> dict:
+                 box: tuple, seed: Optional[int] = None, floor: bool = True) -> dict:
     """Local emulators on the design points in the box (all stages), the posterior on the box. blocks_obs: (block,
     observed values) pairs. Returns the posterior dict plus the emulators and the design indices used."""
     idx = local_design(design, box, spec.refine_min_points)
@@ -110,6 +110,7 @@ def second_stage(spec: CalibrationSpec, blocks_obs: Sequence[tuple], design: np.
     for b, _ in blocks_obs:
         Y = np.stack([b.extract(runs[i]) / b.scale for i in idx])
         ems.append(fit_emulator(d_loc, Y, box[0], box[1], max_components=spec.max_components, seed=spec.seed))
+        ems[-1].floor = floor
     pos = posterior_from(spec, [(em, b, obs) for em, (b, obs) in zip(ems, blocks_obs)], seed=seed,
                          lo=box[0], hi=box[1])
     # a flat profile over the box says "not identifiable" only where the box spans (nearly) the whole bounds: a box

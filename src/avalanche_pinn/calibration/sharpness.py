@@ -4,10 +4,12 @@
 The twin study's 20 true angle sets (calibrate.twins.seed=0) and their map observations at 1 mm (the noise draws of
 experiment=calibration_twins_sequential), calibrated on one emulator over the bounds, in variants:
 - `one-stage 64`: the one-stage study's 64-run Sobol design, as shipped (12 components, the LOO variance floor);
-- `... no floor`: the same without the floor (the GP's calibrated variance alone);
-- `... 40 components`: up to 40 principal components instead of 12;
-- `... no floor, 40 components`;
-- `one-stage 16`: the first 16 runs of the same design (the two-stage calibration's first stage).
+- `one-stage 64, no floor`: the same without the floor (the GP's calibrated variance alone);
+- `one-stage 64, 40 components`: up to 40 principal components instead of 12;
+- `one-stage 64 + the 8 second-stage runs`: the trial's second-stage solves added to the 64 (density near the truth);
+- `two-stage, no floor`: the two-stage calibration's local emulator (16 + 8 runs, those in the box) without the floor;
+- `two-stage, all 24 runs`: its second stage with an emulator on all 24 runs instead of those in the box.
+(The two-stage calibration as shipped, and its first stage alone, are in twins_sequential.csv: same trials, noise.)
 Per trial the bound is the calibration's own: from the solves at the first stage's estimate +- 0.5 deg (the same
 solves as the two-stage study, so a shared cache makes them free), and the two factors of width_factors (pca:
 sensitivity outside the emulated components; emulator: its variance beside the noise). One row per variant, trial
@@ -27,9 +29,11 @@ ROOT = Path(__file__).resolve().parents[3]
 COLUMNS = ("variant", "trial", "param", "truth", "estimate", "q05", "q95", "width_90", "error", "covered",
            "crb_width_90", "width_over_crb", "crb_factor_pca", "crb_factor_emulator", "components", "design_runs",
            "emulator_loo_rmse_mm", "posterior_wall_s")
-VARIANTS = {"one-stage 64": (64, 12, True), "one-stage 64, no floor": (64, 12, False),
-            "one-stage 64, 40 components": (64, 40, True), "one-stage 64, no floor, 40 components": (64, 40, False),
-            "one-stage 16": (16, 12, True)}
+# name -> (kind, first-stage runs, components, floor)
+VARIANTS = {"one-stage 64": ("global", 64, 12, True), "one-stage 64, no floor": ("global", 64, 12, False),
+            "one-stage 64, 40 components": ("global", 64, 40, True),
+            "one-stage 64 + the 8 second-stage runs": ("global+local", 64, 12, True),
+            "two-stage, no floor": ("local", 16, 12, False), "two-stage, all 24 runs": ("all", 16, 12, True)}
 _S: dict = {}
 
 
@@ -38,13 +42,35 @@ def _trial(args):
     from .run import crb_from_jacobians, posterior_from
     from .twins import width_factors
 
+    from .run import second_stage
+    from .surrogate import fit_emulator
+
     variant, trial = args
     st = _S
     spec, block, noise = st["spec"], st["block"], st["noise"]
-    em = st["emulators"][variant]
+    kind, n1, k, floor = st["variants"][variant]
     obs = st["obs"][trial]
+    lo, hi = spec.lo_hi()
     t0 = time.perf_counter()
-    pos = posterior_from(spec, [(em, block, obs)], seed=spec.seed + trial)
+    if kind == "global":
+        em = st["emulators"][variant]
+        pos = posterior_from(spec, [(em, block, obs)], seed=spec.seed + trial)
+        n_runs = n1
+    else:
+        th, r2, box = st["stage2"][trial]
+        design = np.concatenate([st["design"][:n1], np.asarray(th)], axis=0)
+        runs = list(st["design_runs"][:n1]) + list(r2)
+        n_runs = len(runs)
+        if kind == "local":
+            pos = second_stage(spec, [(block, obs)], design, runs, box, seed=spec.seed + trial, floor=floor)
+            em = pos["emulators"][0]
+            n_runs = len(pos["design_index"])
+        else:
+            a, b = (box if kind == "all" else (lo, hi))
+            Y = np.stack([block.extract(r) / block.scale for r in runs])
+            em = fit_emulator(design, Y, a, b, max_components=k, seed=spec.seed)
+            em.floor = floor
+            pos = posterior_from(spec, [(em, block, obs)], seed=spec.seed + trial, lo=a, hi=b)
     wall = time.perf_counter() - t0
     J = st["jac"][trial]
     crb = crb_from_jacobians([J], [noise])
@@ -60,7 +86,7 @@ def _trial(args):
                      "error": s["estimate"] - tv, "covered": int(s["interval_90"][0] <= tv <= s["interval_90"][1]),
                      "crb_width_90": w, "width_over_crb": s["width_90"] / w if w > 0 else math.nan,
                      "crb_factor_pca": fac[i][0], "crb_factor_emulator": fac[i][1], "components": em.k,
-                     "design_runs": st["variants"][variant][0], "emulator_loo_rmse_mm": em.loo_rmse,
+                     "design_runs": n_runs, "emulator_loo_rmse_mm": em.loo_rmse,
                      "posterior_wall_s": wall})
     _ = post
     return rows
@@ -110,23 +136,33 @@ def main(argv: list | None = None) -> int:
         [spec.seed, t, rng_index, int(round(noise * 1000))]).standard_normal(block.size) for t, r in enumerate(t_runs)]
     lo, hi = spec.lo_hi()
     ems = {}
-    for name, (n, k, floor) in VARIANTS.items():
-        Y = np.stack([block.extract(r) / block.scale for r in d_runs[:n]])
-        em = fit_emulator(design64[:n], Y, lo, hi, max_components=k, seed=spec.seed)
-        em.floor = floor
-        ems[name] = em
-    # the bound where the two-stage calibration takes it: at its first (16-run) estimate, from its own solves
-    fd_sets = []
+    for name, (kind, n, k, floor) in VARIANTS.items():
+        if kind == "global":
+            Y = np.stack([block.extract(r) / block.scale for r in d_runs[:n]])
+            em = fit_emulator(design64[:n], Y, lo, hi, max_components=k, seed=spec.seed)
+            em.floor = floor
+            ems[name] = em
+    # the two-stage calibration's second stage, as the sequential study ran it (its first stage on the 16 runs); the
+    # bound where it takes it: at the first estimate, from its own solves
+    Y16 = np.stack([block.extract(r) / block.scale for r in d_runs[:16]])
+    em16 = fit_emulator(design16, Y16, lo, hi, max_components=spec.max_components, seed=spec.seed)
+    sets = []
     for t in range(len(truths)):
-        pos = posterior_from(spec, [(ems["one-stage 16"], block, obs[t])], seed=spec.seed + t)
+        pos = posterior_from(spec, [(em16, block, obs[t])], seed=spec.seed + t)
         est = np.array([pos["summary"][n]["estimate"] for n in spec.params])
-        th = refine_thetas(est, refine_box(pos["samples"], spec), spec, seed_offset=t)
-        fd_sets.append(th[1:1 + 2 * len(spec.params)])
-    fd_runs = solve_batch(case, ref, _theta_dicts(spec, [p for f in fd_sets for p in f]), a.workers)
+        box = refine_box(pos["samples"], spec)
+        sets.append((refine_thetas(est, box, spec, seed_offset=t), box))
+    r2 = solve_batch(case, ref, _theta_dicts(spec, [p for th, _ in sets for p in th]), a.workers)
     m2 = 2 * len(spec.params)
-    jac = [post.jacobian_from_points([block.extract(r) / block.scale for r in fd_runs[i * m2:(i + 1) * m2]], fd_sets[i])
-           for i in range(len(truths))]
-    _S.update(spec=spec, block=block, noise=noise, emulators=ems, obs=obs, jac=jac, truths=truths, variants=VARIANTS)
+    stage2, jac, k0 = [], [], 0
+    for th, box in sets:
+        rr = r2[k0:k0 + len(th)]
+        k0 += len(th)
+        stage2.append((th, rr, box))
+        jac.append(post.jacobian_from_points([block.extract(r) / block.scale for r in rr[1:1 + m2]], th[1:1 + m2]))
+    fd_runs = r2
+    _S.update(spec=spec, block=block, noise=noise, emulators=ems, obs=obs, jac=jac, truths=truths, variants=VARIANTS,
+              stage2=stage2, design=design64, design_runs=d_runs)
     tasks = [(v, t) for v in VARIANTS for t in range(len(truths))]
     if a.workers > 1:
         from concurrent.futures import ProcessPoolExecutor
