@@ -33,7 +33,8 @@ COLUMNS = ("variant", "trial", "param", "truth", "estimate", "q05", "q95", "widt
 VARIANTS = {"one-stage 64": ("global", 64, 12, True), "one-stage 64, no floor": ("global", 64, 12, False),
             "one-stage 64, 40 components": ("global", 64, 40, True),
             "one-stage 64 + the 8 second-stage runs": ("global+local", 64, 12, True),
-            "two-stage, no floor": ("local", 16, 12, False), "two-stage, all 24 runs": ("all", 16, 12, True)}
+            "two-stage, no floor": ("local", 16, 12, False), "two-stage, all 24 runs": ("all", 16, 12, True),
+            "two-stage, stencil model": ("stencil", 16, 0, False)}
 _S: dict = {}
 
 
@@ -61,7 +62,17 @@ def _trial(args):
         design = np.concatenate([st["design"][:n1], np.asarray(th)], axis=0)
         runs = list(st["design_runs"][:n1]) + list(r2)
         n_runs = len(runs)
-        if kind == "local":
+        if kind == "stencil":  # the parabolas through the 5 solves at the first estimate +- 0.5 deg, exact
+            from .surrogate import StencilModel
+
+            m2 = 2 * len(spec.params)
+            em = StencilModel(th[0], np.full(len(spec.params), spec.fd_step_deg),
+                              np.stack([block.extract(r) / block.scale for r in r2[:1 + m2]]))
+            a = np.maximum(np.asarray(th[0]) - 2 * spec.fd_step_deg, lo)
+            b = np.minimum(np.asarray(th[0]) + 2 * spec.fd_step_deg, hi)
+            pos = posterior_from(spec, [(em, block, obs)], seed=spec.seed + trial, lo=a, hi=b)
+            n_runs = 1 + m2
+        elif kind == "local":
             pos = second_stage(spec, [(block, obs)], design, runs, box, seed=spec.seed + trial, floor=floor)
             em = pos["emulators"][0]
             n_runs = len(pos["design_index"])
@@ -109,7 +120,13 @@ def main(argv: list | None = None) -> int:
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--override", action="append", default=[], help="a config override (tests: reference.dx=0.04)")
+    ap.add_argument("--variants", default=None, help="variant names separated by ; (default: all)")
+    ap.add_argument("--csv-name", default="sharpness_map_c4.csv")
     a = ap.parse_args(argv)
+    chosen = [v.strip() for v in a.variants.split(";")] if a.variants else list(VARIANTS)
+    for v in chosen:
+        if v not in VARIANTS:
+            raise SystemExit(f"unknown variant {v!r}; choose from {', '.join(VARIANTS)}")
     ov = ["experiment=calibration_twins_sequential", "hydra.sweeper.params.case=c4"] + a.override
     if a.cache_dir:
         ov.append(f"reference.cache_dir={a.cache_dir}")
@@ -137,7 +154,7 @@ def main(argv: list | None = None) -> int:
     lo, hi = spec.lo_hi()
     ems = {}
     for name, (kind, n, k, floor) in VARIANTS.items():
-        if kind == "global":
+        if kind == "global" and name in chosen:
             Y = np.stack([block.extract(r) / block.scale for r in d_runs[:n]])
             em = fit_emulator(design64[:n], Y, lo, hi, max_components=k, seed=spec.seed)
             em.floor = floor
@@ -163,7 +180,7 @@ def main(argv: list | None = None) -> int:
     fd_runs = r2
     _S.update(spec=spec, block=block, noise=noise, emulators=ems, obs=obs, jac=jac, truths=truths, variants=VARIANTS,
               stage2=stage2, design=design64, design_runs=d_runs)
-    tasks = [(v, t) for v in VARIANTS for t in range(len(truths))]
+    tasks = [(v, t) for v in chosen for t in range(len(truths))]
     if a.workers > 1:
         from concurrent.futures import ProcessPoolExecutor
         from multiprocessing import get_context
@@ -176,12 +193,12 @@ def main(argv: list | None = None) -> int:
     fmt = lambda v: repr(float(v)) if isinstance(v, (float, np.floating)) else str(v)  # noqa: E731
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    write_text(out / "sharpness_map_c4.csv", "\n".join([",".join(COLUMNS)] + [
+    write_text(out / a.csv_name, "\n".join([",".join(COLUMNS)] + [
         ",".join(fmt(r[c]) for c in COLUMNS) for r in rows]) + "\n")
     n_new = sum(not r.from_cache for r in runs + fd_runs)
-    print(f"sharpness: {len(rows)} rows -> {out / 'sharpness_map_c4.csv'} ({len(runs) + len(fd_runs)} solves, "
+    print(f"sharpness: {len(rows)} rows -> {out / a.csv_name} ({len(runs) + len(fd_runs)} solves, "
           f"{n_new} not cached; {time.perf_counter() - t0:.0f} s wall)")
-    for v in VARIANTS:
+    for v in chosen:
         for p in spec.params:
             g = [r for r in rows if r["variant"] == v and r["param"] == p]
             print(f"  {v:38s} {p:9s} width/CRB {np.median([r['width_over_crb'] for r in g]):.2f}, coverage "

@@ -154,3 +154,42 @@ class BlockLikelihood:
         mean, var = self.em.predict_scores(theta)
         v = var + self.d
         return -0.5 * np.sum((self.a[None, :] - mean) ** 2 / v + np.log(v), axis=1) + self.const
+
+
+class StencilModel:
+    """The solver's outputs near a centre from its five-point stencil (the centre and +-h along each angle; for d
+    angles 2d + 1 runs): along each axis the parabola through the three runs, summed (no cross term). Its values are
+    linear combinations of the stencil's runs, so they lie in their affine span: W is an orthonormal basis of the
+    centred runs, and the scores are exact (no emulator variance: the model is taken as the truth near the centre).
+    The interface BlockLikelihood reads (mean, W, k, m, tau2, predict_scores)."""
+
+    def __init__(self, centre: np.ndarray, step: np.ndarray, Y: np.ndarray, var_floor: float = 1e-12) -> None:
+        # Y: (2d + 1, m) whitened outputs at [centre, +h_1, -h_1, +h_2, -h_2, ...] (post.fd_points' order)
+        self.centre = np.asarray(centre, float)
+        self.step = np.asarray(step, float)
+        Y = np.asarray(Y, float)
+        self.mean = Y[0].copy()
+        C = Y - self.mean
+        U, S, Vt = np.linalg.svd(C[1:], full_matrices=False)
+        keep = S > 1e-9 * max(S[0], 1e-300)
+        self.W = Vt[keep].T  # (m, k)
+        self.Z = C @ self.W  # (2d + 1, k): the runs' scores (centre's = 0)
+        self.var_floor = float(var_floor)
+        self.tau2 = 0.0
+        self.loo_rmse = float("nan")
+
+    @property
+    def k(self) -> int:
+        return int(self.W.shape[1])
+
+    @property
+    def m(self) -> int:
+        return int(self.W.shape[0])
+
+    def predict_scores(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        t = (np.atleast_2d(theta) - self.centre) / self.step  # (b, d) in steps
+        out = np.zeros((t.shape[0], self.k))
+        for i in range(t.shape[1]):
+            zp, zm = self.Z[1 + 2 * i], self.Z[2 + 2 * i]
+            out += t[:, i:i + 1] * (zp - zm)[None, :] / 2 + t[:, i:i + 1] ** 2 * (zp + zm)[None, :] / 2
+        return out, np.full_like(out, self.var_floor)
