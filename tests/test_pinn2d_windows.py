@@ -50,3 +50,18 @@ def test_velocity_smoothing_relative_scales_with_the_scene():
     assert velocity_smoothing(scene, {"velocity_smoothing": 1e-3, "velocity_smoothing_relative": 0.0}) == 1e-3
     w = velocity_smoothing(scene, {"velocity_smoothing": 1e-3, "velocity_smoothing_relative": 0.05})
     assert w == pytest.approx(0.05 * math.sqrt(scene.g_z * 0.215))
+
+
+def test_a_scale_weights_each_window_by_one_over_its_mean_scale():
+    # two windows of two points; scale 1 in the first, 100 in the second: weights 1 and 1/100
+    t = torch.tensor([0.0, 0.1, 0.8, 0.9])
+    theta = torch.ones(4, requires_grad=True)
+    residual = torch.tensor([1.0, 1.0, 50.0, 50.0]) * theta.square()
+    scale = torch.tensor([1.0, 1.0, 100.0, 100.0])
+    value = time_window_balanced_mean(residual, t, 2, scale)
+    assert value.item() == pytest.approx(residual.mean().item())
+    (grad,) = torch.autograd.grad(value, theta)
+    # m * sum_k c_k grad m_k / sum_k c_k m_k with m = 25.5, c = (1, 0.01), m_k = (1, 50): sum c m = 1.5;
+    # grad m_0 per point = 2 * 1 / 2 = 1, grad m_1 per point = 2 * 50 / 2 = 50 (times c_1 = 0.01: 0.5)
+    expected = 25.5 / 1.5 * torch.tensor([1.0, 1.0, 0.5, 0.5])
+    torch.testing.assert_close(grad, expected)

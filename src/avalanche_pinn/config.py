@@ -192,18 +192,23 @@ class LossConfig:
     # model.frame=lagrangian with w_data > 0: the depth at an observation point is the mapped labels' volume summed
     # with a tent kernel of this half-width (in units of R0, a strip's half-width), the data term relative to H0
     data_kernel_width: float = 0.5
-    # > 0: the pde term's gradient shared equally between this many windows of the collocation times (quantiles of
-    # the current points, so each window holds as many points): each window's mean squared residual is divided by its
-    # own detached value and the sum rescaled to the plain mean, so the term's value is unchanged and its gradient is
-    # the plain mean times the average over windows of grad(log mean_k). The collapse, whose residual is ~1000x the
-    # deposit's, then no longer sets the whole gradient (docs/diagnosis-2d.md). 0: the plain mean over all points
+    # > 0: the pde term's gradient shared between this many windows of the collocation times (quantiles of the
+    # current points, so each window holds as many points): each window's mean squared residual is divided by a
+    # detached scale (pde_window_scale) and the sum rescaled to the plain mean, so the term's value is unchanged and
+    # only its gradient is redistributed. The collapse, whose residual is ~1000x the deposit's, then no longer sets the
+    # whole gradient (docs/diagnosis-2d.md; models/formulations.time_window_balanced_mean). 0: the plain mean
     pde_time_windows: int = 0
+    # each window's weight: 1 / its own mean squared residual (residual: equal shares of the relative decrease) or
+    # 1 / its mean squared gravity source (g h)^2 with the network's h (sources: each window's residual per unit mass)
+    pde_window_scale: str = "residual"
 
     def __post_init__(self):
         _number("loss", "pde_time_windows", self.pde_time_windows, int)
+        _require(self.pde_window_scale in ("residual", "sources"),
+                 f"loss.pde_window_scale={self.pde_window_scale!r}: expected residual|sources")
         _require(isinstance(self.volume_within_reach, bool),
                  f"loss.volume_within_reach={self.volume_within_reach!r} must be true or false")
-        for f in (f for f in dataclasses.fields(self) if f.type != "bool"):  # the numeric keys
+        for f in (f for f in dataclasses.fields(self) if f.type not in ("bool", "str")):  # the numeric keys
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
 

@@ -52,8 +52,11 @@ class Formulation:
                                                     float(physics_cfg["shear_smoothing"]),
                                                     str(physics_cfg["friction_law"]))
         self.edge_width = 0.0  # a pile's rim smoothing the network starts from (m; 0: the scene's own h0)
-        # the pde term's gradient shared between this many quantile windows of the collocation times (0: plain mean)
+        # the pde term's gradient shared between this many quantile windows of the collocation times (0: plain mean),
+        # each window weighted by 1 / its own mean squared residual (residual) or 1 / its mean squared gravity
+        # source (g h)^2 (sources): time_window_balanced_mean
         self.pde_time_windows = int(loss_cfg.get("pde_time_windows", 0) or 0)
+        self.pde_window_scale = str(loss_cfg.get("pde_window_scale", "residual") or "residual")
 
     def build_network(self) -> nn.Module:
         raise NotImplementedError
@@ -75,13 +78,20 @@ class Formulation:
         """Each active term's value; `pde_loss(coords)` is the (possibly compiled) weighted mean squared residual."""
         raise NotImplementedError
 
-    def pde_mean(self, pointwise: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
+    def pde_mean(self, net: nn.Module, pointwise: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
         """The pde term from the (weighted) squared residual at each point: the plain mean, or with
-        loss.pde_time_windows > 0 the mean whose gradient is shared equally between the time windows
+        loss.pde_time_windows > 0 the mean whose gradient is shared between the time windows
         (time_window_balanced_mean)."""
         if self.pde_time_windows <= 0:
             return pointwise.mean()
-        return time_window_balanced_mean(pointwise, coords[:, -1], self.pde_time_windows)
+        scale = self.source_scale(net, coords) if self.pde_window_scale == "sources" else None
+        return time_window_balanced_mean(pointwise, coords[:, -1], self.pde_time_windows, scale)
+
+    def source_scale(self, net: nn.Module, coords: torch.Tensor) -> torch.Tensor | None:
+        """The squared size of the sources at each point, (g h)^2 with the network's own h (no graph): a window's
+        mean squared residual over its mean of this is its residual per unit mass, squared, in g^2. None: the
+        residual is per unit mass already (a window's scale is then its own residual)."""
+        return None
 
     def label_region(self) -> LabelRegion | None:
         """Where the collocation points are drawn in label space (None: over the domain, in x)."""
@@ -131,6 +141,15 @@ class EulerianFormulation(Formulation):
         if self.hard_ic:
             net = HardInitialCondition(net, scene, float(cfg["hard_ic_time"]), self.edge_width)
         return net
+
+    def source_scale(self, net: nn.Module, coords: torch.Tensor) -> torch.Tensor | None:
+        if self.scene.dimension != 2:
+            return None
+        c = self.constants
+        g = math.sqrt(c.g_x**2 + c.g_y**2 + c.g_z**2)
+        with torch.no_grad():
+            h = net(coords)[:, net.outputs.index("h")]
+        return (g * h).square()
 
     def active_terms(self, points, weights: dict[str, float]) -> list[str]:
         present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None,
@@ -263,21 +282,29 @@ def velocity_smoothing(scene, physics_cfg) -> float:
     return float(physics_cfg["velocity_smoothing"])
 
 
-def time_window_balanced_mean(pointwise: torch.Tensor, t: torch.Tensor, n_windows: int) -> torch.Tensor:
-    """The mean of `pointwise`, with a gradient shared equally between n_windows windows of the times t.
+def time_window_balanced_mean(pointwise: torch.Tensor, t: torch.Tensor, n_windows: int,
+                              scale: torch.Tensor | None = None) -> torch.Tensor:
+    """The mean of `pointwise`, with its gradient shared between n_windows windows of the times t.
 
-    The points are split by rank in t into n_windows windows of (nearly) equal count. With m_k each window's mean and
-    m the plain mean, the value is m * mean_k(m_k / sg(m_k)) (sg: detached), which equals m, and whose gradient is
-    m * mean_k(grad m_k / m_k): each window's relative decrease counts the same, whatever its residual's size."""
+    The points are split by rank in t into n_windows windows of (nearly) equal count, m_k each window's mean, m the
+    plain mean. Each window is weighted c_k = 1 / s_k, s_k its own mean of `scale` (detached; None: of `pointwise`
+    itself), and the value is m * sum_k c_k m_k / sg(sum_k c_k m_k) (sg: detached), which equals m. Its gradient is
+    m * sum_k c_k grad m_k / sum_k c_k m_k. With scale None, c_k m_k = 1: every window's relative decrease counts
+    the same, whatever its residual's size."""
     n = pointwise.numel()
     k = max(1, min(int(n_windows), n))
     window = torch.empty(n, dtype=torch.long, device=pointwise.device)
     window[torch.argsort(t.detach())] = torch.arange(n, device=pointwise.device) * k // n
-    sums = torch.zeros(k, dtype=pointwise.dtype, device=pointwise.device).index_add(0, window, pointwise)
     counts = torch.bincount(window, minlength=k).to(pointwise.dtype)
-    means = sums / counts
-    scale = means.detach().clamp_min(torch.finfo(pointwise.dtype).tiny)
-    return pointwise.detach().mean() * (means / scale).mean()
+
+    def window_means(values):
+        return torch.zeros(k, dtype=values.dtype, device=values.device).index_add(0, window, values) / counts
+
+    means = window_means(pointwise)
+    size = (means if scale is None else window_means(scale.to(pointwise.dtype))).detach()
+    weight = 1.0 / size.clamp_min(torch.finfo(pointwise.dtype).tiny)
+    weighted = (weight * means).sum()
+    return pointwise.detach().mean() * weighted / weighted.detach().clamp_min(torch.finfo(pointwise.dtype).tiny)
 
 
 def build_formulation(scene, model_cfg, physics_cfg, loss_cfg) -> Formulation:

@@ -63,6 +63,10 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     "projection_wide_late_only": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05"),
     "projection_wide_window4": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05",
                                 "loss.pde_time_windows=4"),
+    # each window weighted by 1 / its mean (g h)^2 instead of 1 / its own residual (which rewards a window without
+    # bound for draining it: window4 went dry everywhere)
+    "projection_wide_window4_sources": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05",
+                                        "loss.pde_time_windows=4", "loss.pde_window_scale=sources"),
 }
 # the settings `fixed-point` runs without --settings: the first seven, which the first study ran
 DEFAULT_SETTINGS = ("preset", "projection", "w_U_x10", "no_volume", "projection_no_volume", "late_only",
@@ -460,6 +464,35 @@ def fixed_point(case: str, seeds: Sequence[int], settings: Sequence[str], fit_st
     return add(pd.DataFrame(records)), add(pd.DataFrame(fits)), add(pd.DataFrame(gradients))
 
 
+# ------------------------------------------------------------------------------------------------------ runs
+SCORED_METRICS = ("train_time_s", "iou_mean", "iou_final", "rmse_h_global_m", "rmse_h_at_points_final_m",
+                  "volume_ratio_min", "h_max_final_m", "holdout_loss", "holdout_loss_pde")
+
+
+def score_runs(case: str, run_dirs: Sequence[Path], label: str) -> pd.DataFrame:
+    """One row per finished train.py run of `case`: its metrics.json scalars (SCORED_METRICS) and its distance from
+    the reference as the fixed-point test measures it (distance_to_reference, with the run's own friction law):
+    the speed where the reference is at rest, the relative depth L1, the residual at rest."""
+    from ..pipeline import load_run
+
+    _, ref = dense_reference(case)
+    rows = []
+    for run_dir in run_dirs:
+        run_cfg, module, _ = load_run(run_dir)
+        metrics = json.loads((Path(run_dir) / "metrics.json").read_text())
+        overrides = (Path(run_dir) / ".hydra" / "overrides.yaml")
+        row = {"label": label, "run_dir": str(run_dir), "seed": int(run_cfg.seed),
+               "overrides": " ".join(l[2:].strip() for l in overrides.read_text().splitlines() if l.startswith("- "))
+               if overrides.is_file() else "",
+               **{k: metrics.get(k, float("nan")) for k in SCORED_METRICS}}
+        distance = distance_to_reference(module.net.eval(), ref, module.scene, module.constants)
+        row.update({f"fp_{k}": v for k, v in distance.items()})
+        rows.append(row)
+    frame = pd.DataFrame(rows)
+    frame.insert(0, "case", case)
+    return frame
+
+
 # ------------------------------------------------------------------------------------------------------ report
 def summaries(out: Path) -> dict[str, pd.DataFrame]:
     """The report's tables, derived from the raw CSVs that exist in `out`."""
@@ -641,8 +674,12 @@ def main(argv: list[str] | None = None) -> int:
     fp.add_argument("--steps", type=int, default=300)
     fp.add_argument("--every", type=int, default=25)
     fp.add_argument("--collocation", type=int, default=0, help="collocation points (default: the preset's); debugging")
+    sc = sub.add_parser("score", help="finished train.py runs of the case: metrics and distance from the reference")
+    sc.add_argument("--runs", nargs="+", required=True, help="run folders (each with checkpoints/last.ckpt)")
+    sc.add_argument("--label", required=True, help="what the runs are (a row label: the preset and overrides)")
+    sc.add_argument("--csv", default="runs.csv", help="the CSV in --out the rows are merged into (default runs.csv)")
     sub.add_parser("report", help="summary CSVs, manifest.json and report.md from the CSVs in --out")
-    for p in (y, fp, sub.choices["report"]):
+    for p in (y, fp, sc, sub.choices["report"]):
         p.add_argument("--case", default="c4", help="a 2D case (default c4)")
         p.add_argument("--out", default=str(OUT), help=f"output folder (default {OUT})")
     args = parser.parse_args(argv)
@@ -665,6 +702,11 @@ def main(argv: list[str] | None = None) -> int:
             return _fail(f"--settings {' '.join(unknown)}: expected of {', '.join(SETTINGS)}")
         if min(args.fit_steps, args.fit_batch, args.steps, args.every) < 1 or args.collocation < 0:
             return _fail("--fit-steps, --fit-batch, --steps and --every must be >= 1, --collocation >= 0")
+    if args.command == "score":
+        missing = [r for r in args.runs if not (Path(r) / "checkpoints" / "last.ckpt").is_file()
+                   or not (Path(r) / "metrics.json").is_file()]
+        if missing:
+            return _fail(f"--runs {' '.join(missing)}: no checkpoints/last.ckpt or metrics.json (finished runs)")
     if args.command == "report" and not out.is_dir():
         return _fail(f"--out {out}: no such folder")
     torch.set_num_threads(1)
@@ -687,6 +729,10 @@ def main(argv: list[str] | None = None) -> int:
                                   ("gradients.csv", gradients, ["seed", "setting"])):
             io.write_csv(out / name, merge_rows(out / name, frame, keys))
         record_provenance(out, "fixed_point", command, args.seeds)
+    elif args.command == "score":
+        frame = score_runs(args.case, [Path(r) for r in args.runs], args.label)
+        io.write_csv(out / args.csv, merge_rows(out / args.csv, frame, ["label", "seed"]))
+        print(frame.drop(columns=["run_dir", "overrides"]).to_string())
     else:
         report(out)
     print(f"wrote {out}")
