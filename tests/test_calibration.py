@@ -242,3 +242,68 @@ def test_tiny_calibration_recovers_delta_and_flags_phi_not_identifiable(tmp_path
     # a second run reuses every solve from the content-hash cache
     rep2 = calibrate(cfg, tmp_path / "out2", log=lambda m: None)
     assert rep2["cost"]["solver_runs_from_cache"] == rep2["cost"]["solver_runs"]
+
+
+# ---- the second stage and the study tables ---------------------------------------------------------------------
+def test_refine_box_covers_the_first_posterior_and_the_stencil():
+    from avalanche_pinn.calibration.run import box_edge_mass, local_design, refine_box, refine_thetas
+
+    spec = spec_from_config({"params": ["delta_deg", "phi_deg"],
+                             "bounds": {"delta_deg": [23, 33], "phi_deg": [18, 34]}})
+    rng = np.random.default_rng(0)
+    s = np.c_[28 + 0.05 * rng.standard_normal(4000), 26 + 3 * rng.standard_normal(4000)]
+    lo, hi = refine_box(s, spec)
+    # delta: the posterior is narrow, the box is the stencil's +-0.5 deg; phi: its quantiles widened, clipped
+    assert lo[0] == pytest.approx(np.median(s[:, 0]) - 0.5) and hi[0] == pytest.approx(np.median(s[:, 0]) + 0.5)
+    assert lo[1] < np.quantile(s[:, 1], 0.005) and 18 <= lo[1] and hi[1] <= 34
+    th = refine_thetas(np.median(s, axis=0), (lo, hi), spec)
+    assert len(th) == 1 + 4 + spec.refine_points
+    assert all(np.all(t >= lo - 1e-9) and np.all(t <= hi + 1e-9) for t in th)
+    design = np.array([[23.5, 20.0], [28.1, 25.0], [32.0, 33.0], [27.9, 30.0]])
+    assert list(local_design(design, (lo, hi), 1)) == [1, 3]
+    assert len(local_design(design, (lo, hi), 3)) == 3
+    assert box_edge_mass(s, (lo, hi), spec)[0] < 0.01
+
+
+def test_stencil_model_is_exact_for_parabolas_along_the_axes():
+    from avalanche_pinn.calibration.surrogate import StencilModel
+
+    A = np.random.default_rng(1).standard_normal((50, 2))
+    Bq = np.random.default_rng(2).standard_normal((50, 2))
+    f = lambda th: A @ (th - [28.0, 24.0]) + Bq @ (th - [28.0, 24.0]) ** 2 + 3.0  # noqa: E731
+    c, h = np.array([28.2, 23.5]), np.array([0.5, 0.5])
+    pts = [c] + post.fd_points(c, h, [23, 18], [33, 34])
+    m = StencilModel(c, h, np.stack([f(p) for p in pts]))
+    for th in (np.array([28.7, 22.0]), np.array([27.1, 25.3])):
+        mean, var = m.predict_scores(th[None])
+        assert np.allclose(m.mean + m.W @ mean[0], f(th), atol=1e-9) and np.all(var < 1e-9)
+
+
+def test_collect_replaces_the_swept_case_and_keeps_the_other(tmp_path):
+    from avalanche_pinn.calibration.report import collect_twins
+    from avalanche_pinn.calibration.twins import COLUMNS, SEQ_COLUMNS
+
+    def rows(case, est, cols):
+        base = {c: 0 for c in cols}
+        base.update(case=case, trial=0, data="map", noise_mm=1.0, param="delta_deg", truth=28.0, estimate=est,
+                    q05=27.0, q95=29.0, width_90=2.0, error=est - 28.0, covered=1, crb_width_90=1.0,
+                    crb_width_90_conditional=1.0, width_over_crb=2.0, identifiable=1, emulator_loo_rmse_mm=0.1,
+                    posterior_wall_s=1.0, stage1_q05=27.0, stage1_q95=29.0, stage1_estimate=est, box_lo=26.0,
+                    box_hi=30.0)
+        return ",".join(cols) + "\n" + ",".join(str(base[c]) for c in cols) + "\n"
+
+    out, sweep = tmp_path / "results", tmp_path / "sweep" / "0"
+    out.mkdir()
+    sweep.mkdir(parents=True)
+    (out / "twins.csv").write_text(rows("c2", 27.5, COLUMNS) + rows("c4", 28.5, COLUMNS).split("\n", 1)[1])
+    (sweep / "twins_c2.csv").write_text(rows("c2", 27.9, COLUMNS))
+    (sweep / "twins_c2.json").write_text("{}")
+    (sweep / "twins_seq_c4.csv").write_text(rows("c4", 28.1, SEQ_COLUMNS))
+    collect_twins(sweep.parent, out)
+    text = (out / "twins.csv").read_text().splitlines()
+    assert len(text) == 3 and any(ln.startswith("c4,") and ",28.5," in ln for ln in text)
+    assert any(ln.startswith("c2,") and ",27.9," in ln for ln in text)
+    assert not any(",27.5," in ln for ln in text)
+    seq = (out / "twins_sequential.csv").read_text().splitlines()
+    assert len(seq) == 2 and ",28.1," in seq[1] and (out / "twins_c2.json").is_file()
+    assert (out / "twins_sequential_summary.csv").is_file()
