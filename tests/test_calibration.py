@@ -299,6 +299,9 @@ def test_collect_replaces_the_swept_case_and_keeps_the_other(tmp_path):
     (sweep / "twins_c2.csv").write_text(rows("c2", 27.9, COLUMNS))
     (sweep / "twins_c2.json").write_text("{}")
     (sweep / "twins_seq_c4.csv").write_text(rows("c4", 28.1, SEQ_COLUMNS))
+    # what the sweep's own collection callback leaves beside the jobs: not per-case files
+    (sweep.parent / "twins_sequential.csv").write_text(rows("c4", 28.1, SEQ_COLUMNS))
+    (sweep.parent / "twins.csv").write_text(rows("c2", 27.9, COLUMNS))
     collect_twins(sweep.parent, out)
     text = (out / "twins.csv").read_text().splitlines()
     assert len(text) == 3 and any(ln.startswith("c4,") and ",28.5," in ln for ln in text)

@@ -106,7 +106,7 @@ TWIN_TABLES = {"twins": ("twins.csv", "twins_summary.csv"),
 
 
 def _case_files(sweep_dir: Path, stem: str) -> list:
-    pat = re.compile(rf"^{stem}_(?!summary|seq_)[A-Za-z0-9]+\.csv$")
+    pat = re.compile(rf"^{stem}_(?!summary|seq)[A-Za-z0-9]+\.csv$")
     return sorted(p for p in Path(sweep_dir).rglob(f"{stem}_*.csv") if pat.match(p.name))
 
 
