@@ -45,6 +45,8 @@ def main(argv: list | None = None) -> int:
     ap.add_argument("--delta", type=float, default=26.0)
     ap.add_argument("--noise-mm", type=float, default=1.0)
     ap.add_argument("--engines", default="fv,pinn")
+    ap.add_argument("--override", action="append", default=[],
+                    help="a config override for the truth's solve and both engines (tests: reference.dx=0.04)")
     ap.add_argument("--pinn-override", action="append", default=[],
                     help="a calibrate.* override for the pinn run (repeatable), e.g. calibrate.pinn.seeds=[0,1]")
     a = ap.parse_args(argv)
@@ -53,19 +55,20 @@ def main(argv: list | None = None) -> int:
     tmp = Path(tempfile.mkdtemp(prefix="pinn_demo_"))
     cache = a.cache_dir or str(tmp / "cache")
     try:
-        base = _compose(["case=c4", f"reference.cache_dir={cache}"])
+        base = _compose(["case=c4", f"reference.cache_dir={cache}"] + a.override)
         truth = {"delta_deg": a.delta, "phi_deg": float(base.case.phi_deg)}
         run = solve_batch(base.case, base.reference, [truth], 1)[0]
         pts = np.array(base.case.observation_points_m, float)
         b = points_block(pts[:, 0], pts[:, 1], np.zeros(len(pts)), a.noise_mm, run.x, run.y)
         h = np.maximum(noisy(b.extract(run), b.scale, a.noise_mm, np.random.default_rng(0)), 0.0)
         obs = out / "pinn_twin_c4_points.csv"
-        write_text(obs, "x,y,t,h\n" + "".join(f"{x!r},{y!r},{float(base.case.t_max)!r},{v!r}\n"
+        write_text(obs, "x,y,t,h\n" + "".join(f"{float(x)!r},{float(y)!r},{float(base.case.t_max)!r},{float(v)!r}\n"
                                               for x, y, v in zip(pts[:, 0], pts[:, 1], h)))
         rows = []
         for engine in [e.strip() for e in a.engines.split(",") if e.strip()]:
             ov = ["case=c4", f"data.observations={obs}", "calibrate.params=[delta_deg]",
                   f"calibrate.noise_mm={a.noise_mm}", f"reference.cache_dir={cache}", f"calibrate.engine={engine}"]
+            ov += a.override
             if engine == "pinn":
                 ov += a.pinn_override
             cfg = _compose(ov)
