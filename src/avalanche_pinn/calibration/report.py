@@ -241,6 +241,50 @@ def write_report(d: Path) -> Path:
     if ta.is_file():
         parts.append("\n## delta reproducing TITAN2D's final wetted area (k_ap = 1, phi at the case value)\n")
         parts.append(_md_table(_read_csv(ta), list(_read_csv(ta)[0].keys())))
+    sh = sorted(d.glob("sharpness_*.csv"))
+    if sh:
+        rows = [r for f in sh for r in _read_csv(f)]
+        parts.append("\n## Why the map's intervals exceed the bound (C4, full map, 1 mm, 20 trials)\n")
+        parts.append("`python -m avalanche_pinn.calibration.sharpness`: the two-stage study's trials and noise draws on "
+                     "other emulators; the bound at the first stage's estimate (the calibration's own). Per variant "
+                     "and angle, medians over the trials: width / bound, the two factors of the emulated likelihood's "
+                     "bound over the data's (pca: sensitivity outside the emulated components; emulator: its variance "
+                     "beside the noise), |error|, and the coverage of the 90 % intervals.\n")
+        out = []
+        for v in dict.fromkeys(r["variant"] for r in rows):
+            for p in ("delta_deg", "phi_deg"):
+                g = [r for r in rows if r["variant"] == v and r["param"] == p]
+                if not g:
+                    continue
+                med = lambda c: float(np.nanmedian([_f(r[c]) for r in g]))  # noqa: E731
+                out.append({"variant": v, "param": p, "trials": len(g), "width_over_crb_median": med("width_over_crb"),
+                            "crb_factor_pca_median": med("crb_factor_pca"),
+                            "crb_factor_emulator_median": med("crb_factor_emulator"),
+                            "abs_error_median": float(np.median(np.abs([_f(r["error"]) for r in g]))),
+                            "coverage": float(np.mean([_f(r["covered"]) for r in g])),
+                            "design_runs_median": med("design_runs")})
+        if sq.is_file():  # the two-stage calibration as shipped, and its first stage, on the same trials
+            seq = [r for r in _read_csv(sq) if r["data"] == "map" and _f(r["noise_mm"]) == 1.0]
+            for label, pre in (("two-stage as shipped (twins_sequential.csv)", ""), ("its first stage (16 runs)",
+                                                                                       "stage1_")):
+                for p in ("delta_deg", "phi_deg"):
+                    g = [r for r in seq if r["param"] == p]
+                    if not g:
+                        continue
+                    w = np.array([_f(r[f"{pre}q95"]) - _f(r[f"{pre}q05"]) for r in g])
+                    crb = np.array([_f(r["crb_width_90"]) for r in g])
+                    tv = np.array([_f(r["truth"]) for r in g])
+                    est = np.array([_f(r[f"{pre}estimate"]) for r in g])
+                    cov = np.mean([(_f(r[f"{pre}q05"]) <= t <= _f(r[f"{pre}q95"])) for r, t in zip(g, tv)])
+                    out.append({"variant": label, "param": p, "trials": len(g),
+                                "width_over_crb_median": float(np.median(w / crb)),
+                                "crb_factor_pca_median": float(np.nanmedian([_f(r[f"{pre}crb_factor_pca"]) for r in g])),
+                                "crb_factor_emulator_median": float(np.nanmedian(
+                                    [_f(r[f"{pre}crb_factor_emulator"]) for r in g])),
+                                "abs_error_median": float(np.median(np.abs(est - tv))), "coverage": float(cov),
+                                "design_runs_median": float(np.median([_f(r["local_design_runs"]) for r in g]))
+                                if not pre else 16.0})
+        parts.append(_md_table(out, list(out[0].keys()), {"coverage": "{:.2f}", "design_runs_median": "{:.0f}"}))
     pv = d / "pinn_vs_fv.csv"
     if pv.is_file():
         parts.append("\n## Engines side by side: one C4 twin (P1-P10 at 1 mm, delta only, phi at the case's 24 deg)\n")

@@ -190,7 +190,11 @@ def main(argv: list | None = None) -> int:
     else:
         res = [_trial(x) for x in tasks]
     rows = [r for rr in res for r in rr]
-    fmt = lambda v: repr(float(v)) if isinstance(v, (float, np.floating)) else str(v)  # noqa: E731
+    def fmt(v):
+        if isinstance(v, (float, np.floating)):
+            return repr(float(v))
+        v = str(v)
+        return f'"{v}"' if "," in v else v  # variant names hold commas
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     write_text(out / a.csv_name, "\n".join([",".join(COLUMNS)] + [
