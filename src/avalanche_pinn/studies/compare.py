@@ -2,6 +2,7 @@
 
     python -m avalanche_pinn.studies.compare RUN_A RUN_B                  # two run folders (their metrics.json)
     python -m avalanche_pinn.studies.compare BASE_DIR NEW_DIR --digits 4  # every run folder the two share by name
+    python -m avalanche_pinn.studies.compare BASE_DIR NEW_DIR --csv runs.csv  # + one row per run
 
 Each numeric metric is compared to the given significant digits (default: exactly). Timings (`*_time_s`) are
 listed apart, never compared. A key present in only one run is named. The exit status is 1 where a compared metric
@@ -60,6 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("a", type=Path)
     parser.add_argument("b", type=Path)
     parser.add_argument("--digits", type=int, default=None, help="significant digits (default: exact)")
+    parser.add_argument("--csv", type=Path, default=None, help="write one row per run here")
     args = parser.parse_args(argv)
     for path in (args.a, args.b):
         if not path.is_dir():
@@ -69,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     if not pairs:
         print(f"error: no run folder (with {METRICS}) in {args.a} or {args.b}", file=sys.stderr)
         return 2
-    failed = False
+    failed, rows = False, []
     for name, run_a, run_b in pairs:
         if run_a is None or run_b is None:
             print(f"{name}: only in {args.a if run_b is None else args.b}")
@@ -93,6 +95,18 @@ def main(argv: list[str] | None = None) -> int:
         if result["timings"]:
             print("  timings (not compared): " + ", ".join(f"{k} {va:g} -> {vb:g}" for k, va, vb in result["timings"]))
         failed = failed or bool(result["differ"]) or result["compared"] == 0
+        timing = {k: (va, vb) for k, va, vb in result["timings"]}
+        rows.append({"run": name, "metrics_compared": result["compared"], "metrics_differing": len(result["differ"]),
+                     "digits": "exact" if args.digits is None else args.digits,
+                     "differing": "; ".join(f"{k} {va!r} -> {vb!r}" for k, va, vb in result["differ"]),
+                     "only_in_a": " ".join(result["only_a"]), "only_in_b": " ".join(result["only_b"]),
+                     "train_time_s_a": timing.get("train_time_s", (None, None))[0],
+                     "train_time_s_b": timing.get("train_time_s", (None, None))[1]})
+    if args.csv is not None:
+        import pandas as pd
+
+        pd.DataFrame(rows).to_csv(args.csv, index=False)
+        print(f"wrote {args.csv}")
     return 1 if failed else 0
 
 
