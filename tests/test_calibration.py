@@ -310,3 +310,19 @@ def test_collect_replaces_the_swept_case_and_keeps_the_other(tmp_path):
     seq = (out / "twins_sequential.csv").read_text().splitlines()
     assert len(seq) == 2 and ",28.1," in seq[1] and (out / "twins_c2.json").is_file()
     assert (out / "twins_sequential_summary.csv").is_file()
+
+
+def test_refine_auto_keeps_one_stage_for_a_deposit_map():
+    from types import SimpleNamespace
+
+    from avalanche_pinn.calibration.spec import two_stages
+
+    base = {"params": ["delta_deg"], "bounds": {"delta_deg": [20, 30]}}
+    pts, dmap = SimpleNamespace(kind="points"), SimpleNamespace(kind="map")
+    auto = spec_from_config(base)
+    assert auto.refine == "auto" and two_stages(auto, [pts]) and two_stages(auto, [])
+    assert not two_stages(auto, [pts, dmap])
+    assert two_stages(spec_from_config({**base, "refine": True}), [dmap])
+    assert not two_stages(spec_from_config({**base, "refine": "false"}), [pts])
+    with pytest.raises(ValueError, match="calibrate.refine"):
+        spec_from_config({**base, "refine": "sometimes"})

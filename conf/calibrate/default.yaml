@@ -21,8 +21,10 @@ crb: true
 max_components: 12         # principal components of each observed quantity emulated by a GP
 sensitivity_n: 256         # SALib Sobol base sample on the emulator
 identifiable_max_fraction: 0.6   # a 90 % interval wider than this share of the bounds: not identifiable
-refine: true               # second stage: the first estimate, its +-fd_step neighbours and refine_points more solves
-refine_points: 3           #   in the box around the first posterior; the posterior from a local emulator on the box
+refine: auto               # second stage: the first estimate, its +-fd_step neighbours and refine_points more solves
+refine_points: 3           #   in the box around the first posterior; the posterior from a local emulator on the box.
+                           #   auto: two stages, except for a deposit map (one stage of map_design runs; true forces
+map_design: 64             #   two stages, false one stage of n_design runs). docs/calibration.md has the measurements
 refine_min_points: 8       # the local emulator's least design size (the nearest first-stage runs fill it)
 refine_quantile: 0.005     # the box: the first posterior's [q, 1 - q] quantiles,
 refine_pad: 0.25           #   widened by this share of their span on each side (and at least +-fd_step_deg)

@@ -14,7 +14,7 @@ import numpy as np
 from . import posterior as post
 from .forward import Run, design_points, grid_for, scene_for, solve_batch
 from .observations import Block, area_block, load_block, noisy, observation_paths, points_block
-from .spec import CalibrationSpec, _plain, spec_from_config
+from .spec import CalibrationSpec, _plain, spec_from_config, two_stages
 from .surrogate import BlockLikelihood, Emulator, fit_emulator
 
 logging.getLogger("emcee").setLevel(logging.ERROR)  # short-chain autocorrelation notes: reported in the json
@@ -186,7 +186,9 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
     if not blocks:  # synthetic twin at the case's own angles: P1-P10 sampled from the reference, plus noise
         truth = {k: float(case[k]) for k in spec.params}
         extra_runs = [truth]
-    design = design_points(spec.bounds, spec.params, spec.n_design, spec.design, spec.seed)
+    refine = two_stages(spec, blocks)
+    n1 = spec.n_design if refine or spec.refine is False else max(spec.n_design, spec.map_design)
+    design = design_points(spec.bounds, spec.params, n1, spec.design, spec.seed)
     t_solve = time.perf_counter()
     runs = solve_batch(case, ref, _theta_dicts(spec, design) + extra_runs, spec.workers)
     n_runs = len(runs)
@@ -214,7 +216,7 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
     all_design, all_runs = np.asarray(design), list(runs)
     fd, fd_runs = [], []
     wall_refine = 0.0
-    if spec.refine:
+    if refine:
         # second stage: solves at the first estimate, around it and in a box around the first posterior; local
         # emulators on the box's runs; the posterior on the box
         t_ref = time.perf_counter()
@@ -242,12 +244,12 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
     # the solver at the estimate (misfit, fitted deposit); one stage: also around it (finite-difference
     # sensitivities), two stages: those came with the second stage's solves around the first estimate
     est = np.array([pos["summary"][n]["estimate"] for n in spec.params])
-    if not spec.refine:
+    if not refine:
         fd = post.fd_points(est, np.full(len(est), spec.fd_step_deg), lo, hi) if spec.crb else []
-    check = solve_batch(case, ref, _theta_dicts(spec, [est] + ([] if spec.refine else fd)), spec.workers)
+    check = solve_batch(case, ref, _theta_dicts(spec, [est] + ([] if refine else fd)), spec.workers)
     n_runs += len(check)
     est_run = check[0]
-    if not spec.refine:
+    if not refine:
         fd_runs = check[1:]
     misfit = {}
     for b in blocks:

@@ -44,7 +44,8 @@ class CalibrationSpec:
     sensitivity_n: int = 256
     identifiable_max_fraction: float = 0.6
     # the second, sequential stage: solves around the first posterior, a local emulator there (run.refine_box)
-    refine: bool = True
+    refine: Any = "auto"  # True | False | "auto": two stages, except one stage of map_design runs for a deposit map
+    map_design: int = 64  # refine=auto with a deposit map among the observations: one stage of this many runs
     refine_points: int = 3  # space-filling solves in the box, beside the estimate and its +-fd_step neighbours
     refine_min_points: int = 8  # the local emulator's least design size (nearest first-stage runs fill it)
     refine_quantile: float = 0.005  # the box spans the first posterior's [q, 1 - q] quantiles ...
@@ -66,6 +67,23 @@ def _num(cfg: dict, key: str, default: Any, kind=float) -> Any:
     if isinstance(out, float) and not math.isfinite(out):
         raise ValueError(f"calibrate.{key}={v!r} is not finite")
     return out
+
+
+def _refine(v: Any) -> Any:
+    if isinstance(v, bool):
+        return v
+    t = str(v).strip().lower()
+    if t in ("auto", "true", "false"):
+        return {"auto": "auto", "true": True, "false": False}[t]
+    raise ValueError(f"calibrate.refine={v!r}; expected true, false or auto")
+
+
+def two_stages(spec: "CalibrationSpec", blocks=()) -> bool:
+    """Whether the calibration runs the second stage: refine=true, or refine=auto and no deposit map among the
+    observations (a map's 38,400 values need the one-stage design of map_design runs: docs/calibration.md)."""
+    if spec.refine == "auto":
+        return not any(getattr(b, "kind", None) == "map" for b in blocks)
+    return bool(spec.refine)
 
 
 def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
@@ -124,7 +142,8 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         max_components=_num(cfg, "max_components", 12, int),
         sensitivity_n=_num(cfg, "sensitivity_n", 256, int),
         identifiable_max_fraction=_num(cfg, "identifiable_max_fraction", 0.6),
-        refine=bool(cfg.get("refine", True)),
+        refine=_refine(cfg.get("refine", "auto")),
+        map_design=_num(cfg, "map_design", 64, int),
         refine_points=_num(cfg, "refine_points", 3, int),
         refine_min_points=_num(cfg, "refine_min_points", 8, int),
         refine_quantile=_num(cfg, "refine_quantile", 0.005),
@@ -146,6 +165,8 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         raise ValueError("calibrate: fd_step_deg must be > 0 and profile_points >= 5")
     if not 0 < spec.identifiable_max_fraction <= 1:
         raise ValueError("calibrate.identifiable_max_fraction must be in (0, 1]")
+    if spec.map_design < 4 * len(names):
+        raise ValueError(f"calibrate.map_design={spec.map_design} is too small (need >= {4 * len(names)})")
     if spec.refine_points < 0 or spec.refine_min_points < 2 * len(names) + 2:
         raise ValueError(f"calibrate: refine_points must be >= 0 and refine_min_points >= {2 * len(names) + 2}")
     if not 0 < spec.refine_quantile < 0.5 or spec.refine_pad < 0:

@@ -228,7 +228,7 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
     truths = lo_t + rng.random((n_trials, len(spec.params))) * (hi_t - lo_t)
     design = design_points(spec.bounds, spec.params, spec.n_design, spec.design, spec.seed)
     step = np.full(len(spec.params), spec.fd_step_deg)
-    sequential = spec.refine
+    sequential = spec.refine is not False  # the presets set it: calibration_twins false, ..._sequential true
     # one stage: the bound at the truth (its +-fd_step neighbours solved here); two stages: at the first estimate,
     # from the second stage's own solves (what a calibration reports)
     fd = [] if sequential else [post.fd_points(t, step, lo, hi) for t in truths]
