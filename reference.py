@@ -74,7 +74,8 @@ def _paper_area(case: str) -> str:
     return f" (the paper's TITAN2D: {area:.4f} m^2)" if area else ""
 
 
-@hydra.main(config_path="conf", config_name="reference", version_base="1.3")
+# absolute: the same search path when Hydra finds main() in a script or in the imported module (cli() in-process)
+@hydra.main(config_path=str(Path(__file__).resolve().parent / "conf"), config_name="reference", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
@@ -103,11 +104,24 @@ def _remove_empty_run_dir(run_dir: Path) -> None:
         shutil.rmtree(run_dir, ignore_errors=True)
 
 
-if __name__ == "__main__":
+def cli(argv: list[str] | None = None) -> None:
+    """The command line, `python reference.py ARGS`: cli(ARGS) (argv None: sys.argv[1:]). A run folder that cannot be
+    written is refused before Hydra (whose own failure to create it is a traceback); then Hydra runs main(). Bad input
+    ends in SystemExit(2) after one line on stderr, as the script does (the tests call this in-process)."""
     from avalanche_pinn.io import check_output_argv
 
-    problem = check_output_argv(sys.argv[1:], "outputs")
-    if problem:  # before Hydra, whose own failure to create the folder is a traceback
+    args = sys.argv[1:] if argv is None else list(argv)
+    problem = check_output_argv(args, "outputs")
+    if problem:
         print(f"error: {problem}", file=sys.stderr)
         sys.exit(2)
-    main()
+    saved = sys.argv
+    sys.argv = [saved[0] if argv is None else str(Path(__file__).resolve()), *args]
+    try:
+        main()  # Hydra reads the command line from sys.argv
+    finally:
+        sys.argv = saved
+
+
+if __name__ == "__main__":
+    cli()

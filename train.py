@@ -57,7 +57,9 @@ def remove_empty_run_dir(run_dir: Path) -> bool:
     return True
 
 
-@hydra.main(config_path="conf", config_name="config", version_base="1.3")
+# the folder beside this file, absolute: the same search path whether Hydra finds main() in a script or, as cli() run
+# in-process from the tests, in the imported module `train`
+@hydra.main(config_path=str(Path(__file__).resolve().parent / "conf"), config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float | None:
     from avalanche_pinn import io
     from avalanche_pinn.config import ConfigError, validate
@@ -125,12 +127,26 @@ def _default_preset(argv: list[str]) -> list[str]:
     return [*argv, DEFAULT_PRESET]
 
 
-if __name__ == "__main__":
+def cli(argv: list[str] | None = None) -> None:
+    """The command line, `python train.py ARGS`: cli(ARGS) (argv None: sys.argv[1:]). A run folder that cannot be
+    written, or that another run holds or whose results a fresh run would overwrite, is refused before Hydra (whose
+    own failure to create the folder is a traceback); a plain command line gets the fast preset; then Hydra runs
+    main(). Bad input ends in SystemExit(2) after one line on stderr, as the script does (the tests call this
+    in-process)."""
     from avalanche_pinn.io import check_output_argv
 
-    problem = check_output_argv(sys.argv[1:], "outputs") or _explicit_run_dir_problem(sys.argv[1:])
-    if problem:  # before Hydra, whose own failure to create the folder is a traceback
+    args = sys.argv[1:] if argv is None else list(argv)
+    problem = check_output_argv(args, "outputs") or _explicit_run_dir_problem(args)
+    if problem:
         print(f"error: {problem}", file=sys.stderr)
         sys.exit(2)
-    sys.argv = _default_preset(sys.argv)
-    main()
+    saved = sys.argv
+    sys.argv = _default_preset([saved[0] if argv is None else str(Path(__file__).resolve()), *args])
+    try:
+        main()  # Hydra reads the command line from sys.argv
+    finally:
+        sys.argv = saved
+
+
+if __name__ == "__main__":
+    cli()

@@ -10,10 +10,14 @@ from avalanche_pinn.config import ConfigError
 from avalanche_pinn.pipeline import train
 from conftest import compose
 
+# the runs whose figures no assertion reads skip drawing them (most of a tiny run's time); the shared tiny runs
+# (conftest.tiny_run) draw them, and test_tiny_run_writes_every_output checks them
+NO_FIGURES = "evaluation.figures=false"
+
 
 @pytest.mark.parametrize("case", ["sh1d_coupled", "sh1d_decoupled_h", "sh1d_decoupled_u"])
-def test_tiny_run_writes_every_output(case, tmp_path, tiny_overrides):
-    metrics = train(compose([f"case={case}", *tiny_overrides]), tmp_path)
+def test_tiny_run_writes_every_output(case, tiny_run):
+    tmp_path, metrics = tiny_run(case)
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     assert on_disk == json.loads(json.dumps(metrics))
     assert on_disk["status"] == "ok" and on_disk["case"] == case and on_disk["epochs"] == 60
@@ -35,14 +39,15 @@ def test_tiny_run_writes_every_output(case, tmp_path, tiny_overrides):
     assert json.loads((tmp_path / "run_info.json").read_text())["packages"]["torch"]
 
 
-def test_only_the_terms_a_scene_needs_are_built(tmp_path, tiny_overrides):
-    train(compose(["case=sh1d_decoupled_u", *tiny_overrides]), tmp_path)
+def test_only_the_terms_a_scene_needs_are_built(tiny_run):
+    tmp_path, _ = tiny_run("sh1d_decoupled_u")
     columns = set(pd.read_csv(tmp_path / "loss_history.csv").columns)
     assert {"loss_pde", "loss_ic"} <= columns and "loss_bc" not in columns and "loss_data" not in columns
 
 
 def test_max_time_stops_cleanly_and_still_writes_outputs(tmp_path, tiny_overrides):
-    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=100000", "trainer.max_time=00:00:00:03"])
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, NO_FIGURES, "trainer.epochs=100000",
+                   "trainer.max_time=00:00:00:01"])
     metrics = train(cfg, tmp_path)
     assert metrics["status"] == "ok" and metrics["stopped_by_max_time"]
     assert 0 < metrics["epochs"] < 100000
@@ -50,7 +55,7 @@ def test_max_time_stops_cleanly_and_still_writes_outputs(tmp_path, tiny_override
 
 
 def test_adam_then_lbfgs_switches_and_keeps_improving(tmp_path, tiny_overrides):
-    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=40", "trainer.lbfgs_steps=30"])
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, NO_FIGURES, "trainer.epochs=40", "trainer.lbfgs_steps=30"])
     metrics = train(cfg, tmp_path)
     history = pd.read_csv(tmp_path / "loss_history.csv")
     assert metrics["epochs"] == 70
@@ -62,7 +67,7 @@ def test_adam_then_lbfgs_switches_and_keeps_improving(tmp_path, tiny_overrides):
 
 
 def test_resume_continues_the_step_count_and_matches_an_uninterrupted_run(tmp_path, tiny_overrides):
-    base = ["case=sh1d_coupled", *tiny_overrides, "data.resample_every=20", "trainer.lbfgs_steps=20"]
+    base = ["case=sh1d_coupled", *tiny_overrides, NO_FIGURES, "data.resample_every=20", "trainer.lbfgs_steps=20"]
     full = train(compose(base), tmp_path / "full")
     # Train 30 steps into a run dir, then resume it to the full budget from its checkpoint.
     part_dir = tmp_path / "part"
@@ -73,23 +78,24 @@ def test_resume_continues_the_step_count_and_matches_an_uninterrupted_run(tmp_pa
         assert resumed[key] == pytest.approx(full[key], rel=1e-6, abs=1e-9)
 
 
-def test_init_from_checkpoint_of_another_architecture_names_the_shapes(tmp_path, tiny_overrides):
-    train(compose(["case=sh1d_coupled", *tiny_overrides]), tmp_path / "a")
-    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "model.width=8", f"init_from={tmp_path / 'a' / 'checkpoints' / 'last.ckpt'}"])
+def test_init_from_checkpoint_of_another_architecture_names_the_shapes(tmp_path, tiny_overrides, tiny_run):
+    first_dir, _ = tiny_run("sh1d_coupled")  # width 16
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "model.width=8", f"init_from={first_dir / 'checkpoints' / 'last.ckpt'}"])
     with pytest.raises(ConfigError, match=r"does not fit.*checkpoint \(16, 2\) vs model \(8, 2\)"):
         train(cfg, tmp_path / "b")
 
 
-def test_init_from_same_architecture_starts_from_those_weights(tmp_path, tiny_overrides):
-    first = train(compose(["case=sh1d_coupled", *tiny_overrides]), tmp_path / "a")
-    ckpt = tmp_path / "a" / "checkpoints" / "last.ckpt"
-    second = train(compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=1", f"init_from={ckpt}"]), tmp_path / "b")
+def test_init_from_same_architecture_starts_from_those_weights(tmp_path, tiny_overrides, tiny_run):
+    first_dir, first = tiny_run("sh1d_coupled")
+    ckpt = first_dir / "checkpoints" / "last.ckpt"
+    second = train(compose(["case=sh1d_coupled", *tiny_overrides, NO_FIGURES, "trainer.epochs=1", f"init_from={ckpt}"]),
+                   tmp_path / "b")
     assert second["rmse_h_mean"] == pytest.approx(first["rmse_h_mean"], rel=0.2)
 
 
 def test_local_friction_run_is_also_judged_against_the_reference(tmp_path, tiny_overrides):
     metrics = train(compose(["case=sh1d_coupled", "case.friction_direction=local", "reference.dx_1d=0.05",
-                             "reference.progress=false", *tiny_overrides]), tmp_path)
+                             "reference.progress=false", *tiny_overrides, NO_FIGURES]), tmp_path)
     assert np.isfinite(metrics["rmse_h_ref_mean"]) and np.isfinite(metrics["rmse_u_ref_wet_mean"])
     assert metrics["friction_direction"] == "local"
 
@@ -107,7 +113,7 @@ def test_lbfgs_resampling_draws_new_points_and_restarts_its_history(tmp_path, ti
         seen["after"] = self.points.collocation.clone()
         seen["count"] = seen.get("count", 0) + 1
 
-    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=20", "trainer.lbfgs_steps=25",
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, NO_FIGURES, "trainer.epochs=20", "trainer.lbfgs_steps=25",
                    "optim.lbfgs_resample_every=10"])
     import unittest.mock as mock
     with mock.patch.object(PointsDataModule, "resample", spy):
@@ -145,7 +151,7 @@ def test_compile_with_a_reverse_strategy_is_refused(tmp_path, tiny_overrides):
 
 
 def test_exponential_schedule_ends_the_adam_stage_at_the_final_factor(tmp_path, tiny_overrides):
-    cfg = compose(["case=sh1d_coupled", *tiny_overrides, "trainer.epochs=20", "optim.scheduler=exponential",
+    cfg = compose(["case=sh1d_coupled", *tiny_overrides, NO_FIGURES, "trainer.epochs=20", "optim.scheduler=exponential",
                    "optim.final_lr_factor=0.01", "trainer.log_every=1"])
     train(cfg, tmp_path)
     history = pd.read_csv(tmp_path / "loss_history.csv")
@@ -155,7 +161,7 @@ def test_exponential_schedule_ends_the_adam_stage_at_the_final_factor(tmp_path, 
 
 
 def test_weight_average_is_adopted_at_the_end_of_adam(tmp_path, tiny_overrides):
-    base = ["case=sh1d_coupled", *tiny_overrides, "data.resample_every=20", "optim.ema_decay=0.9"]
+    base = ["case=sh1d_coupled", *tiny_overrides, NO_FIGURES, "data.resample_every=20", "optim.ema_decay=0.9"]
     full = train(compose(base), tmp_path / "full")
     state = torch.load(tmp_path / "full" / "checkpoints" / "last.ckpt", weights_only=False)["state_dict"]
     averaged = {k[len("ema.module."):]: v for k, v in state.items() if k.startswith("ema.module.")}

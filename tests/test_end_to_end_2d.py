@@ -14,6 +14,9 @@ TINY_2D = ["data=paper2d", "loss=paper2d", "optim=paper2d", "trainer=cpu2d", "tr
            "data.n_collocation=256", "data.n_ic=256", "data.n_bc=64", "model.width=16", "model.depth=2",
            "trainer.val_every=10", "trainer.ckpt_every=10", "trainer.log_every=5", "trainer.progress_bar=false",
            "reference.dx=0.02", "reference.n_snapshots=5", "reference.progress=false"]
+# the runs whose figures no assertion reads skip drawing them (most of a tiny run's time); the first test checks them,
+# and the strip's run draws a strip's
+NO_FIGURES = "evaluation.figures=false"
 
 
 def test_tiny_c4_run_writes_every_output(tmp_path):
@@ -47,7 +50,7 @@ def test_tiny_c4_run_writes_every_output(tmp_path):
 
 def test_strip_scene_has_no_data_term(tmp_path):
     overrides = [o for o in TINY_2D if not o.startswith("loss=")]
-    train(compose(["case=pseudo2d_15", *overrides]), tmp_path)
+    train(compose(["case=pseudo2d_15", *overrides]), tmp_path)  # figures too: a strip's (no observations)
     columns = set(pd.read_csv(tmp_path / "loss_history.csv").columns)
     assert "loss_data" not in columns
     assert json.loads((tmp_path / "metrics.json").read_text())["volume_ratio_final"] > 0
@@ -110,13 +113,14 @@ def test_kinematic_envelope_needs_no_solution_yet_contains_the_reference_flow():
 
 
 def test_tiny_c4_run_with_the_cpu_preset_settings(tmp_path):
-    overrides = ["experiment=c4_cpu", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))]]
+    overrides = ["experiment=c4_cpu", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))],
+                 NO_FIGURES]
     metrics = train(compose(overrides), tmp_path)
     assert metrics["status"] == "ok"
 
 
 def test_hard_ic_run_has_no_ic_term_and_keeps_the_pile_at_t0(tmp_path):
-    train(compose(["case=c4", *TINY_2D, "model.hard_ic=true", "model.output_scaling=scene"]), tmp_path)
+    train(compose(["case=c4", *TINY_2D, "model.hard_ic=true", "model.output_scaling=scene", NO_FIGURES]), tmp_path)
     columns = set(pd.read_csv(tmp_path / "loss_history.csv").columns)
     assert "loss_ic" not in columns
     fields = np.load(tmp_path / "fields.npz")
@@ -131,7 +135,8 @@ def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path):
 
     from avalanche_pinn.pipeline import score_run
 
-    overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))]]
+    overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))],
+                 NO_FIGURES]
     cfg = compose(overrides)
     metrics = train(cfg, tmp_path)
     terms = {k: v for k, v in metrics.items() if k.startswith("holdout_loss_")}
@@ -147,6 +152,6 @@ def test_holdout_loss_is_reported_and_reproduced_from_the_checkpoint(tmp_path):
 
 def test_tiny_data_free_run_with_residual_resampling(tmp_path):
     overrides = ["experiment=data_free", *[o for o in TINY_2D if not o.startswith(("data=", "loss=", "optim=", "trainer="))],
-                 "trainer.lbfgs_steps=0", "data.resample_every=5", "data.residual_pool=2"]
+                 "trainer.lbfgs_steps=0", "data.resample_every=5", "data.residual_pool=2", NO_FIGURES]
     metrics = train(compose(overrides), tmp_path)
     assert metrics["status"] == "ok" and np.isfinite(metrics["iou_mean"])

@@ -2,18 +2,15 @@
 every draw is either accepted by the checks that run before any work, or refused with one line naming the key.
 
 Most draws call those checks directly (what train.py / reference.py run before anything is written); a handful run
-the real entry points in a subprocess and check exit status 2, one line on stderr, no traceback, no run folder."""
-import os
-import subprocess
-import sys
-
+the entry points' command lines (their cli(), in this process; test_robustness runs the real interpreter) and check
+exit status 2, one line on stderr, no traceback, no run folder."""
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from avalanche_pinn.config import ConfigError, validate
 from avalanche_pinn.validation import check_config_values
-from conftest import ROOT, compose
+from conftest import compose, run_cli
 
 TRAIN_KEYS = ["model.width", "model.depth", "model.hard_ic_time", "optim.lr", "optim.plateau_factor",
               "optim.lbfgs_lr", "loss.w_pde", "loss.w_ic", "loss.w_bc", "loss.w_data", "data.n_collocation",
@@ -98,7 +95,7 @@ def test_reference_config_values(key, value):
 
 @pytest.mark.parametrize("script, case, keys", [("train.py", "sh1d_coupled", TRAIN_KEYS),
                                                 ("reference.py", "c4", REFERENCE_KEYS)])
-@settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                  HealthCheck.function_scoped_fixture])
 @given(data=st.data())
 def test_entry_points_refuse_bad_values_with_one_line(tmp_path_factory, script, case, keys, data):
@@ -107,9 +104,7 @@ def test_entry_points_refuse_bad_values_with_one_line(tmp_path_factory, script, 
     if value == "-1" and key in ("case.x_min", "case.x_max"):
         return
     run_dir = tmp_path_factory.mktemp("fuzz") / "run"
-    out = subprocess.run([sys.executable, str(ROOT / script), f"case={case}", f"{key}={value}",
-                          f"hydra.run.dir={run_dir}"], capture_output=True, text=True, cwd=ROOT, timeout=180,
-                         env={**os.environ, "OMP_NUM_THREADS": "1"})
+    out = run_cli(script, [f"case={case}", f"{key}={value}", f"hydra.run.dir={run_dir}"])
     assert out.returncode == 2, (key, value, out.stderr[-2000:])
     assert "Traceback" not in out.stderr
     last = out.stderr.strip().splitlines()[-1]

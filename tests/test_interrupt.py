@@ -1,14 +1,16 @@
 """Ctrl-C and kill mid-training lose nothing: resume from last.ckpt ends where an uninterrupted run ends."""
 import json
+import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
 
 from avalanche_pinn.pipeline import train
-from conftest import ROOT, compose
+from conftest import ROOT, compose, run_cli
 
 BASE = ["case=sh1d_coupled", "trainer.epochs=400", "data.n_collocation=256", "data.n_ic=128", "data.n_bc=64",
         "model.width=16", "model.depth=2", "trainer.val_every=100", "trainer.ckpt_every=20", "trainer.log_every=20",
@@ -30,6 +32,48 @@ def wait_for_checkpoint(run_dir, proc, timeout=120):
     raise AssertionError("no checkpoint appeared")
 
 
+def ctrl_c_in_this_process(run_dir, extra=()) -> int:
+    """train.py's command line run in this process and Ctrl-C'd (SIGINT to this process, as a terminal sends it) 0.5 s
+    after its first periodic checkpoint; returns its exit status. Around the run SIGINT goes to a stand-in that only
+    records it, so that one landing after the run ended (its own handler gone) fails this test, not the session."""
+    landed_outside = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: landed_outside.append(signum))
+    finished = threading.Event()
+
+    def press():
+        deadline = time.time() + 120
+        while time.time() < deadline and not finished.is_set():
+            if list((run_dir / "checkpoints").glob("step*.ckpt")):
+                time.sleep(0.5)
+                os.kill(os.getpid(), signal.SIGINT)
+                return
+            time.sleep(0.2)
+
+    presser = threading.Thread(target=press, daemon=True)
+    presser.start()
+    try:
+        out = run_cli("train.py", [f"hydra.run.dir={run_dir}", *BASE, *extra])
+    finally:
+        finished.set()
+        presser.join()
+        signal.signal(signal.SIGINT, previous)
+    assert not landed_outside, "Ctrl-C came after the run had ended"
+    return out.returncode
+
+
+def interrupt(run_dir, sig, extra) -> int:
+    """Start a run and interrupt it mid-training with `sig`; its exit status. Ctrl-C in this process; a kill needs
+    a process of its own."""
+    if sig == signal.SIGINT:
+        return ctrl_c_in_this_process(run_dir, extra)
+    proc = start(run_dir, extra)
+    wait_for_checkpoint(run_dir, proc)
+    time.sleep(0.5)
+    proc.send_signal(sig)
+    proc.wait(timeout=60)
+    return proc.returncode
+
+
 # the kill case carries the weight average (optim.ema_decay), which the checkpoint must hold, and residual-based
 # resampling (its draws depend on the restored network and generator) in one run; each alone and a plain kill are
 # in `make test-slow` (~25 s per case: CI's budget)
@@ -41,17 +85,12 @@ def wait_for_checkpoint(run_dir, proc, timeout=120):
     pytest.param(signal.SIGKILL, ("data.residual_pool=3",), marks=pytest.mark.slow)])
 def test_interrupted_run_resumes_to_the_same_metrics(tmp_path, sig, extra):
     run_dir = tmp_path / "run"
-    proc = start(run_dir, extra)
-    wait_for_checkpoint(run_dir, proc)
-    time.sleep(0.5)
-    proc.send_signal(sig)
-    proc.wait(timeout=60)
-    assert proc.returncode != 0
+    assert interrupt(run_dir, sig, extra) != 0
     status = json.loads((run_dir / "metrics.json").read_text())["status"]
     assert status != "ok"  # "failed" after Ctrl-C, still "running" after a kill: never a success
     assert (run_dir / "checkpoints" / "last.ckpt").is_file()
-    resumed = start(run_dir, [*extra, "ckpt_path=last"])
-    assert resumed.wait(timeout=300) == 0, resumed.stderr.read()
+    resumed = run_cli("train.py", [f"hydra.run.dir={run_dir}", *BASE, *extra, "ckpt_path=last"])  # in this process
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
     after = json.loads((run_dir / "metrics.json").read_text())
     reference = train(compose([*BASE, *extra]), tmp_path / "uninterrupted")
     assert after["status"] == "ok" and after["epochs"] == reference["epochs"] == 400
@@ -120,8 +159,8 @@ def test_ctrl_c_at_any_moment_resumes_bit_identically(tmp_path):
 
 # ------------------------------------------------------------------ a run never loses or contradicts another's
 def _train_py(run_dir, extra=()):
-    return subprocess.run([sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", *BASE, *extra],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    """train.py's command line, in this process (its cli(): the checks before Hydra, then Hydra's run)."""
+    return run_cli("train.py", [f"hydra.run.dir={run_dir}", *BASE, *extra])
 
 
 def test_a_corrupt_checkpoint_is_one_line_and_the_run_says_failed(tmp_path):

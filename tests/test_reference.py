@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import subprocess
 import sys
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from avalanche_pinn.reference import (  # noqa: E402
 from avalanche_pinn.reference.numerics import earth_pressure_coefficients  # noqa: E402
 from avalanche_pinn.reference.solver2d import Grid2D, solve_2d  # noqa: E402
 from avalanche_pinn.scenes.scene2d import build_scene2d  # noqa: E402
+from conftest import run_cli  # noqa: E402
 
 
 def pile_case(**over):
@@ -184,10 +184,7 @@ def test_bad_scene(over, match):
 
 def test_cli_bad_input_exits_nonzero_with_one_line(tmp_path):
     run_dir = tmp_path / "run"
-    p = subprocess.run(
-        [sys.executable, str(ROOT / "reference.py"), "case=c1", "reference.cfl=1.5", f"hydra.run.dir={run_dir}"],
-        capture_output=True, text=True, cwd=ROOT, timeout=120,
-    )
+    p = run_cli("reference.py", ["case=c1", "reference.cfl=1.5", f"hydra.run.dir={run_dir}"])
     assert p.returncode != 0
     assert "cfl" in p.stderr.strip().splitlines()[-1]
     assert not (run_dir / "reference.npz").exists() and not (run_dir / "diagnostics.csv").exists()
@@ -195,11 +192,7 @@ def test_cli_bad_input_exits_nonzero_with_one_line(tmp_path):
 
 def test_cli_writes_outputs(tmp_path):
     run_dir = tmp_path / "run"
-    p = subprocess.run(
-        [sys.executable, str(ROOT / "reference.py"), "case=c2", "reference.dx=0.02", "reference.cache=false",
-         f"hydra.run.dir={run_dir}"],
-        capture_output=True, text=True, cwd=ROOT, timeout=120,
-    )
+    p = run_cli("reference.py", ["case=c2", "reference.dx=0.02", "reference.cache=false", f"hydra.run.dir={run_dir}"])
     assert p.returncode == 0, p.stderr
     z = np.load(run_dir / "reference.npz")
     nt, nx, ny = len(z["t"]), len(z["x"]), len(z["y"])

@@ -29,9 +29,10 @@ def test_same_seed_twice_gives_identical_metrics(tmp_path, tiny_overrides):
     assert other["rmse_h_mean"] != pytest.approx(first["rmse_h_mean"], rel=1e-9, abs=0)
 
 
-def test_run_records_its_provenance(tmp_path, tiny_overrides):
-    run(tmp_path, "a", ["case=sh1d_decoupled_h", *tiny_overrides], seed=0)
-    info = json.loads((tmp_path / "a" / "run_info.json").read_text())
+def test_run_records_its_provenance(tiny_run):
+    run_dir, metrics = tiny_run("sh1d_decoupled_h")
+    assert metrics["status"] == "ok"
+    info = json.loads((run_dir / "run_info.json").read_text())
     assert info["python"] and info["git_commit"]
     assert all(info["packages"][name] for name in ("torch", "lightning", "hydra-core", "numpy"))
     assert info["machine"]["cpu"] and info["machine"]["torch_threads"] >= 1

@@ -3,6 +3,7 @@ another run's results are refused before any work, with one line naming what is 
 passed as "ok")."""
 import json
 import math
+import os
 import subprocess
 import sys
 import warnings
@@ -16,7 +17,7 @@ from avalanche_pinn.reference.diagnostics import diagnostics_row, diagnostics_ro
 from avalanche_pinn.reference.observations import load_observations
 from avalanche_pinn.scenes import build_scene
 from avalanche_pinn.validation import check_config_values
-from conftest import ROOT, compose
+from conftest import ROOT, compose, run_cli
 
 
 # ------------------------------------------------------------------------------------------- scene numbers
@@ -146,8 +147,6 @@ def test_diagnostics_stay_finite_once_the_pile_has_left():
 
 # ---------------------------------------------------------------------------------------------- files
 def test_result_files_respect_the_umask(tmp_path):
-    import os
-
     old = os.umask(0o022)
     try:
         paths = [io.write_json(tmp_path / "m.json", {"a": 1}), io.write_npz(tmp_path / "f.npz", a=np.zeros(2)),
@@ -172,21 +171,16 @@ def test_unwritable_run_folders_are_named():
 
 
 # ------------------------------------------------------------------------------- entry points, end to end
-def _run(script, args, tmp_path):
-    return subprocess.run([sys.executable, str(ROOT / script), f"hydra.run.dir={tmp_path / 'run'}", *args],
-                          capture_output=True, text=True, cwd=ROOT, timeout=180,
-                          env={**__import__("os").environ, "AVALANCHE_PINN_CACHE": str(tmp_path / "cache")})
-
-
-@pytest.mark.parametrize("script, args, key", [
+REFUSALS = [
     ("reference.py", ["case=c4", "case.g_m_s2=nan"], "case.g_m_s2"),
     ("reference.py", ["case=sh1d_coupled", "case.t_max=0"], "case.t_max"),
     ("reference.py", ["case=c4", "reference.dx=1e-5"], "reference.dx"),
     ("train.py", ["case=sh1d_coupled", "seed=-1"], "seed"),
     ("train.py", ["case=sh1d_coupled", "case.delta_deg=40"], "case.delta_deg"),
-])
-def test_entry_points_refuse_with_one_line_and_leave_nothing(tmp_path, script, args, key):
-    out = _run(script, args, tmp_path)
+]
+
+
+def _assert_refused_with_one_line(out, key, tmp_path):
     assert out.returncode == 2, out.stderr
     assert "Traceback" not in out.stderr
     last = out.stderr.strip().splitlines()[-1]
@@ -195,17 +189,31 @@ def test_entry_points_refuse_with_one_line_and_leave_nothing(tmp_path, script, a
     assert not (tmp_path / "cache").exists() or not list((tmp_path / "cache").iterdir())
 
 
-def test_an_unwritable_run_folder_is_one_line(tmp_path):
-    out = subprocess.run([sys.executable, str(ROOT / "reference.py"), "case=c4", "hydra.run.dir=/etc/passwd/run"],
-                         capture_output=True, text=True, cwd=ROOT, timeout=120)
+@pytest.mark.parametrize("script, args, key", REFUSALS)
+def test_entry_points_refuse_with_one_line_and_leave_nothing(tmp_path, monkeypatch, script, args, key):
+    """Through the script's command line (its cli(), Hydra's run folder included), in this process."""
+    monkeypatch.setenv("AVALANCHE_PINN_CACHE", str(tmp_path / "cache"))
+    out = run_cli(script, [f"hydra.run.dir={tmp_path / 'run'}", *args])
+    _assert_refused_with_one_line(out, key, tmp_path)
+
+
+# the real interpreter, once per entry point: the script's own wiring (imports, __main__, the exit status)
+@pytest.mark.parametrize("script, args, key", [REFUSALS[0], REFUSALS[3]])
+def test_the_scripts_refuse_with_one_line_and_leave_nothing(tmp_path, script, args, key):
+    out = subprocess.run([sys.executable, str(ROOT / script), f"hydra.run.dir={tmp_path / 'run'}", *args],
+                         capture_output=True, text=True, cwd=ROOT, timeout=180,
+                         env={**os.environ, "AVALANCHE_PINN_CACHE": str(tmp_path / "cache")})
+    _assert_refused_with_one_line(out, key, tmp_path)
+
+
+def test_an_unwritable_run_folder_is_one_line():
+    out = run_cli("reference.py", ["case=c4", "hydra.run.dir=/etc/passwd/run"])
     assert out.returncode == 2 and "Traceback" not in out.stderr
     assert out.stderr.strip().splitlines() == ["error: cannot write the run folder /etc/passwd/run: /etc/passwd is "
                                                "not a folder"]
 
 
 def test_a_read_only_folder_is_named(tmp_path, monkeypatch):
-    import os
-
     real = os.access
     monkeypatch.setattr(os, "access", lambda p, mode: False if str(p) == str(tmp_path) else real(p, mode))
     assert io.unwritable_reason(tmp_path / "outputs" / "run") == f"{tmp_path} is not writable"

@@ -14,14 +14,18 @@ from omegaconf import OmegaConf
 
 from avalanche_pinn import report
 from avalanche_pinn.config import validate
-from conftest import CONF, ROOT, compose
+from conftest import CONF, ROOT, compose, run_cli
 
 FAST = ["evaluation.figures=false"]
 
 
-def run_sweep(sweep_dir, *overrides, timeout=240):
-    cmd = [sys.executable, str(ROOT / "train.py"), "-m", *overrides, f"hydra.sweep.dir={sweep_dir}"]
-    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+def run_sweep(sweep_dir, *overrides, own_process=False):
+    """`python train.py -m ...`: in this process (train.py's cli(): Hydra's sweeper, launcher and callbacks), or with
+    `own_process` in a fresh interpreter, for what only its exit shows (the callback's exit hook)."""
+    if own_process:
+        cmd = [sys.executable, str(ROOT / "train.py"), "-m", *overrides, f"hydra.sweep.dir={sweep_dir}"]
+        return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+    return run_cli("train.py", ["-m", *overrides, f"hydra.sweep.dir={sweep_dir}"])
 
 
 def multirun_config(overrides):
@@ -60,7 +64,7 @@ def test_basic_launcher_sweep_writes_summary_and_provenance(tmp_path, tiny_overr
 
 def test_joblib_launcher_sweep(tmp_path, tiny_overrides):
     result = run_sweep(tmp_path, *tiny_overrides, *FAST, "seed=0,1", "hydra/launcher=joblib",
-                       "hydra.launcher.n_jobs=2")
+                       "hydra.launcher.n_jobs=2", "hydra.callbacks.aggregate_sweep.figures=false")  # the basic one draws
     assert result.returncode == 0, result.stderr[-3000:]
     assert "Joblib.Parallel(n_jobs=2" in result.stdout + result.stderr
     summary = pd.read_csv(tmp_path / report.SUMMARY)
@@ -70,7 +74,8 @@ def test_joblib_launcher_sweep(tmp_path, tiny_overrides):
 def test_a_failed_job_is_listed_not_dropped(tmp_path, tiny_overrides):
     # job 1 has a config error. train.py exits 2 for it today, which stops Hydra's launcher at once (the callback's
     # exit hook still aggregates); once train.py raises instead in a multirun, the job's metrics.json says "failed".
-    result = run_sweep(tmp_path, *tiny_overrides, *FAST, "model.depth=2,0")
+    # Its own interpreter: the exit hook runs when the process ends.
+    result = run_sweep(tmp_path, *tiny_overrides, *FAST, "model.depth=2,0", own_process=True)
     assert result.returncode != 0
     summary = pd.read_csv(tmp_path / report.SUMMARY)
     assert list(summary["job"]) == [0, 1]
@@ -200,7 +205,8 @@ def test_a_seed_sweep_of_2d_runs_ends_with_their_ensemble(tmp_path):
     result = run_sweep(tmp_path, "experiment=lagrangian", "trainer.epochs=4", "data.n_collocation=64", "model.width=8",
                        "model.depth=2", "trainer.val_every=2", "trainer.ckpt_every=2", "trainer.log_every=2",
                        "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=5",
-                       "reference.progress=false", *FAST, "seed=0,1")
+                       "reference.progress=false", *FAST, "seed=0,1",
+                       "hydra.callbacks.aggregate_sweep.figures=false")  # its metrics are checked, not its figures
     assert result.returncode == 0, result.stderr[-3000:]
     members = [pd.read_json(tmp_path / job / "metrics.json", typ="series") for job in ("0", "1")]
     ensemble = pd.read_json(tmp_path / report.ENSEMBLE / "metrics.json", typ="series")

@@ -9,10 +9,6 @@ import urllib.request
 from pathlib import Path
 
 
-from avalanche_pinn.pipeline import train
-from conftest import compose
-
-
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -24,8 +20,8 @@ def get(url: str):
         return json.loads(response.read())
 
 
-def test_tensorboard_serves_loss_terms_validation_errors_and_profile_images(tmp_path, tiny_overrides):
-    train(compose(["case=sh1d_coupled", *tiny_overrides]), tmp_path)
+def test_tensorboard_serves_loss_terms_validation_errors_and_profile_images(tiny_run):
+    tmp_path, _ = tiny_run("sh1d_coupled")  # a finished run (tensorboard only reads it)
     port = free_port()
     exe = Path(sys.executable).with_name("tensorboard")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "tensorboard.main"]
