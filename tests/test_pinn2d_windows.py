@@ -65,3 +65,14 @@ def test_a_scale_weights_each_window_by_one_over_its_mean_scale():
     # grad m_0 per point = 2 * 1 / 2 = 1, grad m_1 per point = 2 * 50 / 2 = 50 (times c_1 = 0.01: 0.5)
     expected = 25.5 / 1.5 * torch.tensor([1.0, 1.0, 0.5, 0.5])
     torch.testing.assert_close(grad, expected)
+
+
+def test_a_floor_caps_the_weight_of_a_window_solved_below_it():
+    t = torch.tensor([0.0, 0.1, 0.8, 0.9])
+    theta = torch.ones(4, requires_grad=True)
+    residual = torch.tensor([1.0, 1.0, 1e-6, 1e-6]) * theta.square()
+    (grad,) = torch.autograd.grad(time_window_balanced_mean(residual, t, 2, floor=0.01), theta)
+    # c = (1, 1 / 0.01): sum c m = 1 + 1e-4; m = (2 + 2e-6) / 4; grad m_0 per point 1, grad m_1 per point 1e-6
+    m = (2 + 2e-6) / 4
+    expected = m / (1 + 1e-4) * torch.tensor([1.0, 1.0, 1e-4, 1e-4])
+    torch.testing.assert_close(grad, expected)

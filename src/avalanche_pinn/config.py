@@ -201,6 +201,10 @@ class LossConfig:
     # each window's weight: 1 / its own mean squared residual (residual: equal shares of the relative decrease) or
     # 1 / its mean squared gravity source (g h)^2 with the network's h (sources: each window's residual per unit mass)
     pde_window_scale: str = "residual"
+    # pde_window_scale=residual: a window's scale is at least (this x g H0)^2 (Eulerian 2D, a residual per unit area;
+    # (this x g)^2 for the flow map's residual per unit mass): a window whose RMS residual is below this fraction of
+    # g H0 counts as solved and is not pushed further (0: no floor)
+    pde_window_floor: float = 0.0
 
     def __post_init__(self):
         _number("loss", "pde_time_windows", self.pde_time_windows, int)

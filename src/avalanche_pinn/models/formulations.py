@@ -57,6 +57,8 @@ class Formulation:
         # source (g h)^2 (sources): time_window_balanced_mean
         self.pde_time_windows = int(loss_cfg.get("pde_time_windows", 0) or 0)
         self.pde_window_scale = str(loss_cfg.get("pde_window_scale", "residual") or "residual")
+        # pde_window_scale=residual: a window's scale is at least (this x the scene's residual unit)^2 (window_floor)
+        self.pde_window_floor = float(loss_cfg.get("pde_window_floor", 0.0) or 0.0)
 
     def build_network(self) -> nn.Module:
         raise NotImplementedError
@@ -85,7 +87,14 @@ class Formulation:
         if self.pde_time_windows <= 0:
             return pointwise.mean()
         scale = self.source_scale(net, coords) if self.pde_window_scale == "sources" else None
-        return time_window_balanced_mean(pointwise, coords[:, -1], self.pde_time_windows, scale)
+        floor = (self.pde_window_floor * self.residual_unit()) ** 2
+        return time_window_balanced_mean(pointwise, coords[:, -1], self.pde_time_windows, scale, floor)
+
+    def residual_unit(self) -> float:
+        """The size of a momentum residual of one g per unit mass in the formulation's residual (the window floor's
+        unit): g here (a residual per unit mass); the Eulerian 2D residual is per unit area, g H0."""
+        c = self.constants
+        return math.sqrt(c.g_x**2 + c.g_y**2 + c.g_z**2) if self.scene.dimension == 2 else 1.0
 
     def source_scale(self, net: nn.Module, coords: torch.Tensor) -> torch.Tensor | None:
         """The squared size of the sources at each point, (g h)^2 with the network's own h (no graph): a window's
@@ -141,6 +150,9 @@ class EulerianFormulation(Formulation):
         if self.hard_ic:
             net = HardInitialCondition(net, scene, float(cfg["hard_ic_time"]), self.edge_width)
         return net
+
+    def residual_unit(self) -> float:
+        return super().residual_unit() * (self.scene.H0 if self.scene.dimension == 2 else 1.0)
 
     def source_scale(self, net: nn.Module, coords: torch.Tensor) -> torch.Tensor | None:
         if self.scene.dimension != 2:
@@ -283,14 +295,15 @@ def velocity_smoothing(scene, physics_cfg) -> float:
 
 
 def time_window_balanced_mean(pointwise: torch.Tensor, t: torch.Tensor, n_windows: int,
-                              scale: torch.Tensor | None = None) -> torch.Tensor:
+                              scale: torch.Tensor | None = None, floor: float = 0.0) -> torch.Tensor:
     """The mean of `pointwise`, with its gradient shared between n_windows windows of the times t.
 
     The points are split by rank in t into n_windows windows of (nearly) equal count, m_k each window's mean, m the
     plain mean. Each window is weighted c_k = 1 / s_k, s_k its own mean of `scale` (detached; None: of `pointwise`
     itself), and the value is m * sum_k c_k m_k / sg(sum_k c_k m_k) (sg: detached), which equals m. Its gradient is
     m * sum_k c_k grad m_k / sum_k c_k m_k. With scale None, c_k m_k = 1: every window's relative decrease counts
-    the same, whatever its residual's size."""
+    the same, whatever its residual's size; `floor` bounds every s_k from below (a window solved to that level is
+    not pushed further: without it, draining a window lowers its own scale without bound)."""
     n = pointwise.numel()
     k = max(1, min(int(n_windows), n))
     window = torch.empty(n, dtype=torch.long, device=pointwise.device)
@@ -302,7 +315,7 @@ def time_window_balanced_mean(pointwise: torch.Tensor, t: torch.Tensor, n_window
 
     means = window_means(pointwise)
     size = (means if scale is None else window_means(scale.to(pointwise.dtype))).detach()
-    weight = 1.0 / size.clamp_min(torch.finfo(pointwise.dtype).tiny)
+    weight = 1.0 / size.clamp_min(max(float(floor), torch.finfo(pointwise.dtype).tiny))
     weighted = (weight * means).sum()
     return pointwise.detach().mean() * weighted / weighted.detach().clamp_min(torch.finfo(pointwise.dtype).tiny)
 

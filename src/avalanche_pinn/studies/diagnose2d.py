@@ -67,6 +67,10 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     # bound for draining it: window4 went dry everywhere)
     "projection_wide_window4_sources": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05",
                                         "loss.pde_time_windows=4", "loss.pde_window_scale=sources"),
+    # each window weighted by 1 / its own residual, but never by more than 1 / (0.01 g H0)^2 (a window solved below
+    # 1 % of g H0 is not pushed further, so draining it pays at most that)
+    "projection_wide_window4_floor": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05",
+                                      "loss.pde_time_windows=4", "loss.pde_window_floor=0.01"),
 }
 # the settings `fixed-point` runs without --settings: the first seven, which the first study ran
 DEFAULT_SETTINGS = ("preset", "projection", "w_U_x10", "no_volume", "projection_no_volume", "late_only",
