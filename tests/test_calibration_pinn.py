@@ -106,7 +106,7 @@ def test_training_moves_the_angle_to_the_twin_truth(start):
     assert len(hist) == steps
     assert np.allclose(hist[:warmup], start, atol=1e-4)  # fixed during the warm-up
     assert abs(hist[-1] - truth) < 0.3, (start, hist[::20], float(m.net.b))
-    assert abs(float(m.net.b)) < 0.05
+    assert abs(float(m.net.b.detach())) < 0.05
 
 
 def test_ensemble_interval_is_the_student_t_prediction_interval():
