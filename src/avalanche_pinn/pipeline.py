@@ -304,9 +304,9 @@ def _observations(scene, cfg, reference):
                 why = "a 1D scene has no data loss" if scene.dimension == 1 else "loss.w_data=0"
                 log.warning("%s=%s is not used by this run (%s)", key, path, why)
         return None, {"origin": "none"}
-    source = cfg.data.get("observations") or getattr(scene, "observations", None)
+    source = cfg.data.observations or getattr(scene, "observations", None)
     try:
-        table, info = build_observations(scene, reference, source, cfg.data.get("obs_per_profile"))
+        table, info = build_observations(scene, reference, source, cfg.data.obs_per_profile)
     except ValueError as err:  # a bad observations file: one line naming the file and row
         raise ConfigError(str(err)) from None
     return (table if len(table) else None), info
@@ -345,7 +345,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     except ValueError as err:
         raise ConfigError(str(err)) from None
     ckpt_dir = run_dir / "checkpoints"
-    ckpt_path = cfg.get("ckpt_path")
+    ckpt_path = cfg.ckpt_path
     if ckpt_path == "last":
         ckpt_path = str(ckpt_dir / "last.ckpt")
         if not Path(ckpt_path).is_file():
@@ -353,7 +353,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
     elif ckpt_path and not Path(ckpt_path).is_file():
         raise ConfigError(f"ckpt_path={ckpt_path!r}: no such checkpoint file")
     with RunLock(run_dir):
-        check_run_folder(run_dir, resuming=bool(ckpt_path), overwrite=bool(cfg.get("overwrite", False)))
+        check_run_folder(run_dir, resuming=bool(ckpt_path), overwrite=bool(cfg.overwrite))
         try:
             return _train_locked(cfg, run_dir, scene, ckpt_dir, ckpt_path, started)
         except (ConfigError, KeyboardInterrupt, SystemExit):
@@ -372,7 +372,7 @@ def train(cfg: DictConfig, run_dir: str | Path) -> dict:
 
 def _train_locked(cfg: DictConfig, run_dir: Path, scene, ckpt_dir: Path, ckpt_path: str | None,
                   started: float) -> dict:
-    if cfg.trainer.get("keep_freed_memory", True):
+    if cfg.trainer.keep_freed_memory:
         keep_freed_memory()
     reference = None
     if scene.dimension == 2:  # the reference is loaded from its cache (computed once if missing)
@@ -393,7 +393,7 @@ def _train_locked(cfg: DictConfig, run_dir: Path, scene, ckpt_dir: Path, ckpt_pa
     module.evaluator = (Evaluator1D(scene, int(cfg.evaluation.nx), int(cfg.evaluation.nt)) if scene.dimension == 1
                         else Evaluator2D(scene, reference, module.formulation.fields_on_grid))
     module.log_every = int(cfg.trainer.log_every)
-    if cfg.get("init_from"):
+    if cfg.init_from:
         load_init_weights(module, str(cfg.init_from))
 
     checkpoint = ModelCheckpoint(dirpath=ckpt_dir, filename="step{step}", save_last=True, save_top_k=1,
@@ -417,7 +417,7 @@ def _train_locked(cfg: DictConfig, run_dir: Path, scene, ckpt_dir: Path, ckpt_pa
     # Until it ends, the run folder says so: a killed run never leaves (or keeps) a metrics.json claiming success.
     # Written only now, after the checkpoint to resume from was read.
     io.write_json(run_dir / "metrics.json", {"case": scene.name, "status": "running"})
-    if bool(cfg.physics.get("compile", False)):
+    if bool(cfg.physics.compile):
         log.info("compiling the residual graph (physics.compile=true), ~20-120 s before the first step")
     train_started = time.perf_counter()
     status, reason = "ok", None
