@@ -11,13 +11,13 @@ from avalanche_pinn.pipeline import train
 from conftest import compose
 
 # the runs whose figures no assertion reads skip drawing them (most of a tiny run's time); the shared tiny runs
-# (conftest.tiny_run) draw them, and test_tiny_run_writes_every_output checks them
+# (conftest.tiny_1d_run) draw them, and test_tiny_run_writes_every_output checks them
 NO_FIGURES = "evaluation.figures=false"
 
 
 @pytest.mark.parametrize("case", ["sh1d_coupled", "sh1d_decoupled_h", "sh1d_decoupled_u"])
-def test_tiny_run_writes_every_output(case, tiny_run):
-    tmp_path, metrics = tiny_run(case)
+def test_tiny_run_writes_every_output(case, tiny_1d_run):
+    tmp_path, metrics = tiny_1d_run(case)
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     assert on_disk == json.loads(json.dumps(metrics))
     assert on_disk["status"] == "ok" and on_disk["case"] == case and on_disk["epochs"] == 60
@@ -39,8 +39,8 @@ def test_tiny_run_writes_every_output(case, tiny_run):
     assert json.loads((tmp_path / "run_info.json").read_text())["packages"]["torch"]
 
 
-def test_only_the_terms_a_scene_needs_are_built(tiny_run):
-    tmp_path, _ = tiny_run("sh1d_decoupled_u")
+def test_only_the_terms_a_scene_needs_are_built(tiny_1d_run):
+    tmp_path, _ = tiny_1d_run("sh1d_decoupled_u")
     columns = set(pd.read_csv(tmp_path / "loss_history.csv").columns)
     assert {"loss_pde", "loss_ic"} <= columns and "loss_bc" not in columns and "loss_data" not in columns
 
@@ -78,15 +78,15 @@ def test_resume_continues_the_step_count_and_matches_an_uninterrupted_run(tmp_pa
         assert resumed[key] == pytest.approx(full[key], rel=1e-6, abs=1e-9)
 
 
-def test_init_from_checkpoint_of_another_architecture_names_the_shapes(tmp_path, tiny_overrides, tiny_run):
-    first_dir, _ = tiny_run("sh1d_coupled")  # width 16
+def test_init_from_checkpoint_of_another_architecture_names_the_shapes(tmp_path, tiny_overrides, tiny_1d_run):
+    first_dir, _ = tiny_1d_run("sh1d_coupled")  # width 16
     cfg = compose(["case=sh1d_coupled", *tiny_overrides, "model.width=8", f"init_from={first_dir / 'checkpoints' / 'last.ckpt'}"])
     with pytest.raises(ConfigError, match=r"does not fit.*checkpoint \(16, 2\) vs model \(8, 2\)"):
         train(cfg, tmp_path / "b")
 
 
-def test_init_from_same_architecture_starts_from_those_weights(tmp_path, tiny_overrides, tiny_run):
-    first_dir, first = tiny_run("sh1d_coupled")
+def test_init_from_same_architecture_starts_from_those_weights(tmp_path, tiny_overrides, tiny_1d_run):
+    first_dir, first = tiny_1d_run("sh1d_coupled")
     ckpt = first_dir / "checkpoints" / "last.ckpt"
     second = train(compose(["case=sh1d_coupled", *tiny_overrides, NO_FIGURES, "trainer.epochs=1", f"init_from={ckpt}"]),
                    tmp_path / "b")

@@ -10,7 +10,7 @@ import time
 import pytest
 
 from avalanche_pinn.pipeline import train
-from conftest import ROOT, compose, run_cli
+from conftest import BACKGROUND, ROOT, compose, run_cli
 
 BASE = ["case=sh1d_coupled", "trainer.epochs=400", "data.n_collocation=256", "data.n_ic=128", "data.n_bc=64",
         "model.width=16", "model.depth=2", "trainer.val_every=100", "trainer.ckpt_every=20", "trainer.log_every=20",
@@ -18,9 +18,9 @@ BASE = ["case=sh1d_coupled", "trainer.epochs=400", "data.n_collocation=256", "da
         "data.resample_every=50"]
 
 
-def start(run_dir, extra=()):
-    return subprocess.Popen([sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", *BASE, *extra],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+def start(run_dir, extra=(), popen=subprocess.Popen):
+    return popen([sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", *BASE, *extra],
+                 cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def wait_for_checkpoint(run_dir, proc, timeout=120):
@@ -61,12 +61,9 @@ def ctrl_c_in_this_process(run_dir, extra=()) -> int:
     return out.returncode
 
 
-def interrupt(run_dir, sig, extra) -> int:
-    """Start a run and interrupt it mid-training with `sig`; its exit status. Ctrl-C in this process; a kill needs
-    a process of its own."""
-    if sig == signal.SIGINT:
-        return ctrl_c_in_this_process(run_dir, extra)
-    proc = start(run_dir, extra)
+def kill_in_its_own_process(run_dir, sig, extra, popen=subprocess.Popen) -> int:
+    """train.py in a process of its own, sent `sig` 0.5 s after its first periodic checkpoint; its exit status."""
+    proc = start(run_dir, extra, popen)
     wait_for_checkpoint(run_dir, proc)
     time.sleep(0.5)
     proc.send_signal(sig)
@@ -74,18 +71,38 @@ def interrupt(run_dir, sig, extra) -> int:
     return proc.returncode
 
 
+KILL_CASE = ("optim.ema_decay=0.9", "data.residual_pool=3")
+
+
+@BACKGROUND.job(__file__, "test_interrupted_run_resumes_to_the_same_metrics[9-extra1]")
+def killed_run(folder):
+    """The kill case of `make test`, started with the session (conftest.Background): (run folder, exit status)."""
+    run_dir = folder / "run"
+    return run_dir, kill_in_its_own_process(run_dir, signal.SIGKILL, KILL_CASE, BACKGROUND.popen)
+
+
+def interrupt(run_dir, sig, extra) -> tuple:
+    """A run interrupted mid-training with `sig`: (its folder, its exit status). Ctrl-C in this process; a kill needs
+    a process of its own (the kill case of `make test` ran beside the session's other tests)."""
+    if sig == signal.SIGINT:
+        return run_dir, ctrl_c_in_this_process(run_dir, extra)
+    if tuple(extra) == KILL_CASE:
+        return BACKGROUND.result("killed_run")
+    return run_dir, kill_in_its_own_process(run_dir, sig, extra)
+
+
 # the kill case carries the weight average (optim.ema_decay), which the checkpoint must hold, and residual-based
 # resampling (its draws depend on the restored network and generator) in one run; each alone and a plain kill are
 # in `make test-slow` (~25 s per case: CI's budget)
 @pytest.mark.parametrize("sig, extra", [
     (signal.SIGINT, ()),
-    (signal.SIGKILL, ("optim.ema_decay=0.9", "data.residual_pool=3")),
+    (signal.SIGKILL, KILL_CASE),
     pytest.param(signal.SIGKILL, (), marks=pytest.mark.slow),
     pytest.param(signal.SIGKILL, ("optim.ema_decay=0.9",), marks=pytest.mark.slow),
     pytest.param(signal.SIGKILL, ("data.residual_pool=3",), marks=pytest.mark.slow)])
 def test_interrupted_run_resumes_to_the_same_metrics(tmp_path, sig, extra):
-    run_dir = tmp_path / "run"
-    assert interrupt(run_dir, sig, extra) != 0
+    run_dir, status = interrupt(tmp_path / "run", sig, extra)
+    assert status != 0
     status = json.loads((run_dir / "metrics.json").read_text())["status"]
     assert status != "ok"  # "failed" after Ctrl-C, still "running" after a kill: never a success
     assert (run_dir / "checkpoints" / "last.ckpt").is_file()

@@ -29,8 +29,8 @@ def test_same_seed_twice_gives_identical_metrics(tmp_path, tiny_overrides):
     assert other["rmse_h_mean"] != pytest.approx(first["rmse_h_mean"], rel=1e-9, abs=0)
 
 
-def test_run_records_its_provenance(tiny_run):
-    run_dir, metrics = tiny_run("sh1d_decoupled_h")
+def test_run_records_its_provenance(tiny_1d_run):
+    run_dir, metrics = tiny_1d_run("sh1d_decoupled_h")
     assert metrics["status"] == "ok"
     info = json.loads((run_dir / "run_info.json").read_text())
     assert info["python"] and info["git_commit"]

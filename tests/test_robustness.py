@@ -4,7 +4,6 @@ passed as "ok")."""
 import json
 import math
 import os
-import subprocess
 import sys
 import warnings
 
@@ -17,7 +16,7 @@ from avalanche_pinn.reference.diagnostics import diagnostics_row, diagnostics_ro
 from avalanche_pinn.reference.observations import load_observations
 from avalanche_pinn.scenes import build_scene
 from avalanche_pinn.validation import check_config_values
-from conftest import ROOT, compose, run_cli
+from conftest import BACKGROUND, ROOT, compose, run_cli
 
 
 # ------------------------------------------------------------------------------------------- scene numbers
@@ -197,13 +196,32 @@ def test_entry_points_refuse_with_one_line_and_leave_nothing(tmp_path, monkeypat
     _assert_refused_with_one_line(out, key, tmp_path)
 
 
-# the real interpreter, once per entry point: the script's own wiring (imports, __main__, the exit status)
-@pytest.mark.parametrize("script, args, key", [REFUSALS[0], REFUSALS[3]])
-def test_the_scripts_refuse_with_one_line_and_leave_nothing(tmp_path, script, args, key):
-    out = subprocess.run([sys.executable, str(ROOT / script), f"hydra.run.dir={tmp_path / 'run'}", *args],
-                         capture_output=True, text=True, cwd=ROOT, timeout=180,
-                         env={**os.environ, "AVALANCHE_PINN_CACHE": str(tmp_path / "cache")})
-    _assert_refused_with_one_line(out, key, tmp_path)
+# the real interpreter, once per entry point: the script's own wiring (imports, __main__, the exit status); in a
+# process of its own, started with the session (conftest.Background)
+SCRIPT_REFUSALS = {"reference.py": REFUSALS[0], "train.py": REFUSALS[3]}
+
+
+def _script_refusal(script, folder):
+    _, args, _ = SCRIPT_REFUSALS[script]
+    out = BACKGROUND.run([sys.executable, str(ROOT / script), f"hydra.run.dir={folder / 'run'}", *args], cwd=ROOT,
+                         timeout=180, env={**os.environ, "AVALANCHE_PINN_CACHE": str(folder / "cache")})
+    return out, folder
+
+
+@BACKGROUND.job(__file__, "test_the_scripts_refuse_with_one_line_and_leave_nothing")
+def reference_py_refusal(folder):
+    return _script_refusal("reference.py", folder)
+
+
+@BACKGROUND.job(__file__, "test_the_scripts_refuse_with_one_line_and_leave_nothing")
+def train_py_refusal(folder):
+    return _script_refusal("train.py", folder)
+
+
+@pytest.mark.parametrize("script", list(SCRIPT_REFUSALS))
+def test_the_scripts_refuse_with_one_line_and_leave_nothing(script):
+    out, folder = BACKGROUND.result(f"{script.replace('.', '_')}_refusal")
+    _assert_refused_with_one_line(out, SCRIPT_REFUSALS[script][2], folder)
 
 
 def test_an_unwritable_run_folder_is_one_line():

@@ -12,7 +12,7 @@ from types import SimpleNamespace
 import pytest
 
 from avalanche_pinn.scenes.paper_bars import PAPER_BARS, headline
-from conftest import ROOT, SHARED_TABLES
+from conftest import BACKGROUND, ROOT, SHARED_TABLES
 
 
 def test_the_bars_are_the_papers():
@@ -121,12 +121,22 @@ TINY = ["case=sh1d_coupled", "trainer.epochs=40", "data.n_collocation=128", "dat
         "evaluation.nx=51", "evaluation.nt=11"]
 
 
+RUN_TESTS = ("test_a_run_ends_by_telling_its_result", "test_a_run_prints_each_line_once_and_no_library_noise",
+             "test_every_file_a_run_writes_is_0644", "test_run_info_records_a_dirty_flag_and_the_diffs_hash")
+
+
+@BACKGROUND.job(__file__, *RUN_TESTS)
+def tiny_cli_run(folder):
+    """The real command line, in a process of its own (what a user sees: its output, its files under umask 022)."""
+    run_dir = folder / "run"
+    out = BACKGROUND.run([sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", *TINY], cwd=ROOT,
+                         timeout=300, env={**os.environ, "OMP_NUM_THREADS": "1"}, umask=0o022)
+    return run_dir, out
+
+
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("tiny") / "run"
-    out = subprocess.run([sys.executable, str(ROOT / "train.py"), f"hydra.run.dir={run_dir}", *TINY],
-                         capture_output=True, text=True, cwd=ROOT, timeout=300,
-                         env={**os.environ, "OMP_NUM_THREADS": "1"}, preexec_fn=lambda: os.umask(0o022))
+def tiny_run():
+    run_dir, out = BACKGROUND.result("tiny_cli_run")
     assert out.returncode == 0, out.stderr[-3000:]
     return run_dir, out
 

@@ -1,7 +1,6 @@
 """Sweeps end to end: train.py -m through the basic and joblib launchers leaves summary.csv (the AggregateSweep
 callback); a failed job is listed; every preset composes at both scales with the expected number of jobs; the Slurm
 and Optuna configs compose and the Slurm job renders to an sbatch script without a cluster."""
-import subprocess
 import sys
 
 import pandas as pd
@@ -14,18 +13,21 @@ from omegaconf import OmegaConf
 
 from avalanche_pinn import report
 from avalanche_pinn.config import validate
-from conftest import CONF, ROOT, compose, run_cli
+from conftest import BACKGROUND, CONF, ROOT, TINY_OVERRIDES, compose, run_cli
 
 FAST = ["evaluation.figures=false"]
 
 
-def run_sweep(sweep_dir, *overrides, own_process=False):
-    """`python train.py -m ...`: in this process (train.py's cli(): Hydra's sweeper, launcher and callbacks), or with
-    `own_process` in a fresh interpreter, for what only its exit shows (the callback's exit hook)."""
-    if own_process:
-        cmd = [sys.executable, str(ROOT / "train.py"), "-m", *overrides, f"hydra.sweep.dir={sweep_dir}"]
-        return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=240)
+def run_sweep(sweep_dir, *overrides):
+    """`python train.py -m ...` in this process (train.py's cli(): Hydra's sweeper, launcher and callbacks)."""
     return run_cli("train.py", ["-m", *overrides, f"hydra.sweep.dir={sweep_dir}"])
+
+
+def sweep_in_its_own_process(sweep_dir, *overrides):
+    """`python train.py -m ...` in a process of its own: for what only a process shows (the callback's exit hook, the
+    launchers' workers). The ones of `make test` start with the session (conftest.Background)."""
+    cmd = [sys.executable, str(ROOT / "train.py"), "-m", *overrides, f"hydra.sweep.dir={sweep_dir}"]
+    return BACKGROUND.run(cmd, cwd=ROOT, timeout=240)
 
 
 def multirun_config(overrides):
@@ -62,20 +64,30 @@ def test_basic_launcher_sweep_writes_summary_and_provenance(tmp_path, tiny_overr
         assert info["git_commit"] and info["packages"]["torch"] and info["machine"]["cpu"]
 
 
-def test_joblib_launcher_sweep(tmp_path, tiny_overrides):
-    result = run_sweep(tmp_path, *tiny_overrides, *FAST, "seed=0,1", "hydra/launcher=joblib",
-                       "hydra.launcher.n_jobs=2", "hydra.callbacks.aggregate_sweep.figures=false")  # the basic one draws
+@BACKGROUND.job(__file__, "test_joblib_launcher_sweep")
+def joblib_sweep(folder):
+    return folder, sweep_in_its_own_process(folder, *TINY_OVERRIDES, *FAST, "seed=0,1", "hydra/launcher=joblib",
+                                            "hydra.launcher.n_jobs=2")
+
+
+def test_joblib_launcher_sweep():
+    tmp_path, result = BACKGROUND.result("joblib_sweep")
     assert result.returncode == 0, result.stderr[-3000:]
     assert "Joblib.Parallel(n_jobs=2" in result.stdout + result.stderr
     summary = pd.read_csv(tmp_path / report.SUMMARY)
     assert list(summary["status"]) == ["ok", "ok"] and sorted(summary["seed"]) == [0, 1]
 
 
-def test_a_failed_job_is_listed_not_dropped(tmp_path, tiny_overrides):
+@BACKGROUND.job(__file__, "test_a_failed_job_is_listed_not_dropped")
+def sweep_with_a_failed_job(folder):
+    return folder, sweep_in_its_own_process(folder, *TINY_OVERRIDES, *FAST, "model.depth=2,0")
+
+
+def test_a_failed_job_is_listed_not_dropped():
     # job 1 has a config error. train.py exits 2 for it today, which stops Hydra's launcher at once (the callback's
     # exit hook still aggregates); once train.py raises instead in a multirun, the job's metrics.json says "failed".
-    # Its own interpreter: the exit hook runs when the process ends.
-    result = run_sweep(tmp_path, *tiny_overrides, *FAST, "model.depth=2,0", own_process=True)
+    # Its own process: the exit hook runs when the process ends.
+    tmp_path, result = BACKGROUND.result("sweep_with_a_failed_job")
     assert result.returncode != 0
     summary = pd.read_csv(tmp_path / report.SUMMARY)
     assert list(summary["job"]) == [0, 1]
@@ -184,7 +196,7 @@ def test_slurm_launcher_composes_and_renders_an_sbatch_script(tmp_path, monkeypa
 
 @pytest.mark.slow
 def test_optuna_smoke_study_runs(tmp_path):
-    result = run_sweep(tmp_path, "experiment=optuna_1d", "hydra.sweeper.n_trials=2")
+    result = sweep_in_its_own_process(tmp_path, "experiment=optuna_1d", "hydra.sweeper.n_trials=2")
     assert result.returncode == 0, result.stderr[-3000:]
     best = OmegaConf.load(tmp_path / "optimization_results.yaml")
     summary = pd.read_csv(tmp_path / report.SUMMARY)
@@ -194,19 +206,23 @@ def test_optuna_smoke_study_runs(tmp_path):
 
 @pytest.mark.slow
 def test_submitit_local_launcher_runs_a_job(tmp_path, tiny_overrides):
-    result = run_sweep(tmp_path, *tiny_overrides, *FAST, "seed=0", "hydra/launcher=submitit_local",
-                       "hydra.launcher.timeout_min=5")
+    result = sweep_in_its_own_process(tmp_path, *tiny_overrides, *FAST, "seed=0", "hydra/launcher=submitit_local",
+                                      "hydra.launcher.timeout_min=5")
     assert result.returncode == 0, result.stderr[-3000:]
     assert list(pd.read_csv(tmp_path / report.SUMMARY)["status"]) == ["ok"]
 
 
 
-def test_a_seed_sweep_of_2d_runs_ends_with_their_ensemble(tmp_path):
-    result = run_sweep(tmp_path, "experiment=lagrangian", "trainer.epochs=4", "data.n_collocation=64", "model.width=8",
-                       "model.depth=2", "trainer.val_every=2", "trainer.ckpt_every=2", "trainer.log_every=2",
-                       "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=5",
-                       "reference.progress=false", *FAST, "seed=0,1",
-                       "hydra.callbacks.aggregate_sweep.figures=false")  # its metrics are checked, not its figures
+@BACKGROUND.job(__file__, "test_a_seed_sweep_of_2d_runs_ends_with_their_ensemble")
+def seed_sweep_2d(folder):
+    return folder, sweep_in_its_own_process(
+        folder, "experiment=lagrangian", "trainer.epochs=4", "data.n_collocation=64", "model.width=8", "model.depth=2",
+        "trainer.val_every=2", "trainer.ckpt_every=2", "trainer.log_every=2", "trainer.progress_bar=false",
+        "reference.dx=0.02", "reference.n_snapshots=5", "reference.progress=false", *FAST, "seed=0,1")
+
+
+def test_a_seed_sweep_of_2d_runs_ends_with_their_ensemble():
+    tmp_path, result = BACKGROUND.result("seed_sweep_2d")
     assert result.returncode == 0, result.stderr[-3000:]
     members = [pd.read_json(tmp_path / job / "metrics.json", typ="series") for job in ("0", "1")]
     ensemble = pd.read_json(tmp_path / report.ENSEMBLE / "metrics.json", typ="series")

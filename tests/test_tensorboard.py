@@ -20,8 +20,8 @@ def get(url: str):
         return json.loads(response.read())
 
 
-def test_tensorboard_serves_loss_terms_validation_errors_and_profile_images(tiny_run):
-    tmp_path, _ = tiny_run("sh1d_coupled")  # a finished run (tensorboard only reads it)
+def test_tensorboard_serves_loss_terms_validation_errors_and_profile_images(tiny_1d_run):
+    tmp_path, _ = tiny_1d_run("sh1d_coupled")  # a finished run (tensorboard only reads it)
     port = free_port()
     exe = Path(sys.executable).with_name("tensorboard")
     cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "tensorboard.main"]
