@@ -263,10 +263,17 @@ def write_report(d: Path) -> Path:
                             "abs_error_median": float(np.median(np.abs([_f(r["error"]) for r in g]))),
                             "coverage": float(np.mean([_f(r["covered"]) for r in g])),
                             "design_runs_median": med("design_runs")})
+        studies = []
         if sq.is_file():  # the two-stage calibration as shipped, and its first stage, on the same trials
-            seq = [r for r in _read_csv(sq) if r["data"] == "map" and _f(r["noise_mm"]) == 1.0]
-            for label, pre in (("two-stage as shipped (twins_sequential.csv)", ""), ("its first stage (16 runs)",
-                                                                                       "stage1_")):
+            studies += [(sq, "two-stage as shipped (twins_sequential.csv)", "", None),
+                        (sq, "its first stage (16 runs)", "stage1_", 16.0)]
+        s64 = d / "twins_sequential_n64_map_c4.csv"
+        if s64.is_file():  # the same two stages from a 64-run first stage (10 trials, their own noise draws)
+            studies += [(s64, "two-stage from 64 runs (10 trials, own noise)", "", None),
+                        (s64, "its first stage (64 runs)", "stage1_", 64.0)]
+        for path, label, pre, n_first in studies:
+            seq = [r for r in _read_csv(path) if r["data"] == "map" and _f(r["noise_mm"]) == 1.0]
+            if True:
                 for p in ("delta_deg", "phi_deg"):
                     g = [r for r in seq if r["param"] == p]
                     if not g:
@@ -283,7 +290,7 @@ def write_report(d: Path) -> Path:
                                     [_f(r[f"{pre}crb_factor_emulator"]) for r in g])),
                                 "abs_error_median": float(np.median(np.abs(est - tv))), "coverage": float(cov),
                                 "design_runs_median": float(np.median([_f(r["local_design_runs"]) for r in g]))
-                                if not pre else 16.0})
+                                if n_first is None else n_first})
         parts.append(_md_table(out, list(out[0].keys()), {"coverage": "{:.2f}", "design_runs_median": "{:.0f}"}))
     pv = d / "pinn_vs_fv.csv"
     if pv.is_file():
