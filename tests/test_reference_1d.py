@@ -82,10 +82,9 @@ def test_local_mode_matches_downslope_ahead_of_the_rear():
 
 def test_1d_scene_through_the_cache(tmp_path):
     sys_scene = pytest.importorskip("avalanche_pinn.scenes.sh1d")
-    import yaml
+    from conftest import compose
 
-    c = yaml.safe_load((ROOT / "conf/case/sh1d_coupled.yaml").read_text())["case"]
-    sc = sys_scene.SimilarityScene1D.from_config(c)
+    sc = sys_scene.SimilarityScene1D.from_config(compose(["case=sh1d_coupled"]).case)  # the case file over its base
     cfg = dict(dx_1d=0.05, progress=False, n_snapshots=3, cache_dir=str(tmp_path))
     a = load_or_compute(sc, cfg)
     b = load_or_compute(sc, cfg)
