@@ -23,6 +23,7 @@ import copy
 import json
 import math
 import platform
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -600,6 +601,25 @@ def manifest(out: Path, provenance: dict) -> dict:
                         {"col": "grad_norm", "header": "norm of the weighted gradient", "fmt": ".3g"},
                         {"col": "cos_with_total", "header": "cosine with the total", "fmt": ".2f"}],
             **provenance.get("fixed_point", {})})
+    if (out / "scratch.csv").is_file():
+        tables.append({
+            "csv": "scratch.csv", "kind": "rows", "sort": ["label", "seed"],
+            "title": "Trained from scratch (train.py, C4): the run's own metrics and its distance from the reference",
+            "columns": ["label", {"col": "seed", "fmt": ".0f"},
+                        {"col": "train_time_s", "header": "training (s)", "fmt": ".0f"},
+                        {"col": "iou_mean", "header": "mean IoU (%)", **pct},
+                        {"col": "rmse_h_global_m", "header": "global RMSE (mm)", "scale": 1000, "fmt": ".2f"},
+                        {"col": "volume_ratio_min", "header": "V/V0 min", "fmt": ".3f"},
+                        {"col": "holdout_loss", "header": "holdout_loss", "fmt": ".3f"},
+                        {"col": "fp_depth_l1_rel", "header": "depth L1 (%)", **pct},
+                        {"col": "fp_speed_at_ref_rest_m_s", "header": "speed at ref. rest (m/s)", "fmt": ".3f"},
+                        {"col": "fp_rms_momentum_ref_rest_g", "header": "rest residual (g)", "fmt": ".3f"}],
+            "note": "mean IoU, RMSE, V/V0 and holdout_loss from the run's metrics.json (the 96-snapshot scoring of "
+                    "train.py); depth L1, speed where the reference is at rest (t >= 0.47 s, mass-weighted) and the "
+                    "rest residual (the run's own friction law and w_U) as the fixed-point test measures them "
+                    "(`diagnose2d score`). holdout_loss compares runs of one friction law only: the projection's "
+                    "residual is another function.",
+            **provenance.get("score", {})})
     missing = []
     if (out / "fixed_point.csv").is_file():
         done = set(pd.read_csv(out / "fixed_point.csv").setting)
@@ -681,7 +701,7 @@ def main(argv: list[str] | None = None) -> int:
     sc = sub.add_parser("score", help="finished train.py runs of the case: metrics and distance from the reference")
     sc.add_argument("--runs", nargs="+", required=True, help="run folders (each with checkpoints/last.ckpt)")
     sc.add_argument("--label", required=True, help="what the runs are (a row label: the preset and overrides)")
-    sc.add_argument("--csv", default="runs.csv", help="the CSV in --out the rows are merged into (default runs.csv)")
+    sc.add_argument("--csv", default="scratch.csv", help="the CSV in --out the rows are merged into (default scratch.csv)")
     sub.add_parser("report", help="summary CSVs, manifest.json and report.md from the CSVs in --out")
     for p in (y, fp, sc, sub.choices["report"]):
         p.add_argument("--case", default="c4", help="a 2D case (default c4)")
@@ -717,7 +737,7 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     from .. import io
 
-    command = "python -m avalanche_pinn.studies.diagnose2d " + " ".join(argv if argv is not None else sys.argv[1:])
+    command = "python -m avalanche_pinn.studies.diagnose2d " + shlex.join(argv if argv is not None else sys.argv[1:])
     if args.command == "yardstick":
         frame, creep = yardstick(args.case, Path(args.run) if args.run else None)
         io.write_csv(out / "residuals.csv", frame)
@@ -736,6 +756,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.command == "score":
         frame = score_runs(args.case, [Path(r) for r in args.runs], args.label)
         io.write_csv(out / args.csv, merge_rows(out / args.csv, frame, ["label", "seed"]))
+        record_provenance(out, "score", command, sorted(set(int(s) for s in frame.seed)))
         print(frame.drop(columns=["run_dir", "overrides"]).to_string())
     else:
         report(out)
