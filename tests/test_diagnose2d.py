@@ -139,3 +139,20 @@ def test_creep_landscape_of_a_held_slope():
     for law in ("regularized", "projection"):
         assert rows.loc[(law, 0.3), "rms_momentum_g"] == pytest.approx(sliding, rel=1e-4)
         assert rows.loc[(law, 0.03), "rms_momentum_g"] == pytest.approx(sliding, rel=1e-3)
+
+
+def test_score_refuses_unfinished_runs(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert d.main(["score", "--runs", str(tmp_path), "--label", "x", "--out", str(out)]) == 2
+    assert not out.exists()
+    assert capsys.readouterr().err.startswith("error: --runs")
+
+
+def test_fit_cache_is_read_back_without_fitting(tmp_path):
+    # a cached fit of the same case, seed, steps, batch and overrides is returned as saved: no network, no reference
+    import torch
+
+    saved = {"state": {"w": torch.ones(2)}, "history": [{"step": 0, "loss_h": 1.0}], "fit_time_s": 12.5}
+    torch.save(saved, tmp_path / "fit_c4_seed3_40x64_data.n_collocation-500.pt")
+    state, history, seconds = d.fitted_state("c4", 3, 40, 64, ["data.n_collocation=500"], None, tmp_path)
+    assert torch.equal(state["w"], torch.ones(2)) and history == saved["history"] and seconds == 12.5

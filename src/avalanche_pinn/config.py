@@ -192,27 +192,11 @@ class LossConfig:
     # model.frame=lagrangian with w_data > 0: the depth at an observation point is the mapped labels' volume summed
     # with a tent kernel of this half-width (in units of R0, a strip's half-width), the data term relative to H0
     data_kernel_width: float = 0.5
-    # > 0: the pde term's gradient shared between this many windows of the collocation times (quantiles of the
-    # current points, so each window holds as many points): each window's mean squared residual is divided by a
-    # detached scale (pde_window_scale) and the sum rescaled to the plain mean, so the term's value is unchanged and
-    # only its gradient is redistributed. The collapse, whose residual is ~1000x the deposit's, then no longer sets the
-    # whole gradient (docs/diagnosis-2d.md; models/formulations.time_window_balanced_mean). 0: the plain mean
-    pde_time_windows: int = 0
-    # each window's weight: 1 / its own mean squared residual (residual: equal shares of the relative decrease) or
-    # 1 / its mean squared gravity source (g h)^2 with the network's h (sources: each window's residual per unit mass)
-    pde_window_scale: str = "residual"
-    # pde_window_scale=residual: a window's scale is at least (this x g H0)^2 (Eulerian 2D, a residual per unit area;
-    # (this x g)^2 for the flow map's residual per unit mass): a window whose RMS residual is below this fraction of
-    # g H0 counts as solved and is not pushed further (0: no floor)
-    pde_window_floor: float = 0.0
 
     def __post_init__(self):
-        _number("loss", "pde_time_windows", self.pde_time_windows, int)
-        _require(self.pde_window_scale in ("residual", "sources"),
-                 f"loss.pde_window_scale={self.pde_window_scale!r}: expected residual|sources")
         _require(isinstance(self.volume_within_reach, bool),
                  f"loss.volume_within_reach={self.volume_within_reach!r} must be true or false")
-        for f in (f for f in dataclasses.fields(self) if f.type not in ("bool", "str")):  # the numeric keys
+        for f in (f for f in dataclasses.fields(self) if f.type != "bool"):  # the numeric keys
             _number("loss", f.name, getattr(self, f.name))
             _require(getattr(self, f.name) >= 0, f"loss.{f.name}={getattr(self, f.name)} must be >= 0")
 
@@ -310,15 +294,8 @@ class PhysicsConfig:
     # 2D basal friction: regularized (u/|U| as above; a deposit at rest feels none, so it must creep to be held) |
     # projection (Coulomb's law as the residual F - P_r(F + r U / w): exact rest allowed; physics/sh2d.py)
     friction_law: str = "regularized"
-    # > 0 (2D): w_U = this x sqrt(g_z H0), the scene's gravity-wave speed, in place of velocity_smoothing. Under the
-    # projection law w_U sets only how steeply the residual prices a creep of a column Coulomb friction should hold
-    # (|R| ~ r |U| / w_U up to the driving force's excess); its zeros, rest and sliding, do not depend on it
-    velocity_smoothing_relative: float = 0.0
 
     def __post_init__(self):
-        _number("physics", "velocity_smoothing_relative", self.velocity_smoothing_relative)
-        _require(self.velocity_smoothing_relative >= 0,
-                 f"physics.velocity_smoothing_relative={self.velocity_smoothing_relative} must be >= 0 (0: off)")
         _require(self.friction_law in FRICTION_LAWS,
                  f"physics.friction_law={self.friction_law!r}: expected one of {', '.join(FRICTION_LAWS)}")
         _require(self.derivatives in STRATEGIES, f"physics.derivatives={self.derivatives!r}: expected one of {', '.join(STRATEGIES)}")

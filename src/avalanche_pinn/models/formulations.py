@@ -48,17 +48,10 @@ class Formulation:
         if scene.dimension == 1:
             self.constants = scene.constants(float(physics_cfg["sign_smoothing"]))
         else:
-            self.constants = Constants2D.from_scene(scene, velocity_smoothing(scene, physics_cfg),
+            self.constants = Constants2D.from_scene(scene, float(physics_cfg["velocity_smoothing"]),
                                                     float(physics_cfg["shear_smoothing"]),
                                                     str(physics_cfg["friction_law"]))
         self.edge_width = 0.0  # a pile's rim smoothing the network starts from (m; 0: the scene's own h0)
-        # the pde term's gradient shared between this many quantile windows of the collocation times (0: plain mean),
-        # each window weighted by 1 / its own mean squared residual (residual) or 1 / its mean squared gravity
-        # source (g h)^2 (sources): time_window_balanced_mean
-        self.pde_time_windows = int(loss_cfg.get("pde_time_windows", 0) or 0)
-        self.pde_window_scale = str(loss_cfg.get("pde_window_scale", "residual") or "residual")
-        # pde_window_scale=residual: a window's scale is at least (this x the scene's residual unit)^2 (window_floor)
-        self.pde_window_floor = float(loss_cfg.get("pde_window_floor", 0.0) or 0.0)
 
     def build_network(self) -> nn.Module:
         raise NotImplementedError
@@ -79,28 +72,6 @@ class Formulation:
                    pde_loss: Callable[[torch.Tensor], torch.Tensor]) -> dict[str, torch.Tensor]:
         """Each active term's value; `pde_loss(coords)` is the (possibly compiled) weighted mean squared residual."""
         raise NotImplementedError
-
-    def pde_mean(self, net: nn.Module, pointwise: torch.Tensor, coords: torch.Tensor) -> torch.Tensor:
-        """The pde term from the (weighted) squared residual at each point: the plain mean, or with
-        loss.pde_time_windows > 0 the mean whose gradient is shared between the time windows
-        (time_window_balanced_mean)."""
-        if self.pde_time_windows <= 0:
-            return pointwise.mean()
-        scale = self.source_scale(net, coords) if self.pde_window_scale == "sources" else None
-        floor = (self.pde_window_floor * self.residual_unit()) ** 2
-        return time_window_balanced_mean(pointwise, coords[:, -1], self.pde_time_windows, scale, floor)
-
-    def residual_unit(self) -> float:
-        """The size of a momentum residual of one g per unit mass in the formulation's residual (the window floor's
-        unit): g here (a residual per unit mass); the Eulerian 2D residual is per unit area, g H0."""
-        c = self.constants
-        return math.sqrt(c.g_x**2 + c.g_y**2 + c.g_z**2) if self.scene.dimension == 2 else 1.0
-
-    def source_scale(self, net: nn.Module, coords: torch.Tensor) -> torch.Tensor | None:
-        """The squared size of the sources at each point, (g h)^2 with the network's own h (no graph): a window's
-        mean squared residual over its mean of this is its residual per unit mass, squared, in g^2. None: the
-        residual is per unit mass already (a window's scale is then its own residual)."""
-        return None
 
     def label_region(self) -> LabelRegion | None:
         """Where the collocation points are drawn in label space (None: over the domain, in x)."""
@@ -150,18 +121,6 @@ class EulerianFormulation(Formulation):
         if self.hard_ic:
             net = HardInitialCondition(net, scene, float(cfg["hard_ic_time"]), self.edge_width)
         return net
-
-    def residual_unit(self) -> float:
-        return super().residual_unit() * (self.scene.H0 if self.scene.dimension == 2 else 1.0)
-
-    def source_scale(self, net: nn.Module, coords: torch.Tensor) -> torch.Tensor | None:
-        if self.scene.dimension != 2:
-            return None
-        c = self.constants
-        g = math.sqrt(c.g_x**2 + c.g_y**2 + c.g_z**2)
-        with torch.no_grad():
-            h = net(coords)[:, net.outputs.index("h")]
-        return (g * h).square()
 
     def active_terms(self, points, weights: dict[str, float]) -> list[str]:
         present = {"pde": True, "ic": points.ic is not None and not self.hard_ic, "bc": points.bc is not None,
@@ -284,40 +243,6 @@ class FlowMapFormulation(Formulation):
         """On a label lattice of 2/5 of the grid's cell (FlowMapNetwork.residual_moments_over_time)."""
         spacing = min(float(x[1] - x[0]), float(y[1] - y[0])) / 2.5
         return net.residual_moments_over_time(t, self.constants, spacing)
-
-
-def velocity_smoothing(scene, physics_cfg) -> float:
-    """w_U (m/s): physics.velocity_smoothing, or with velocity_smoothing_relative > 0 that fraction of sqrt(g_z H0)."""
-    relative = float(physics_cfg.get("velocity_smoothing_relative", 0.0) or 0.0)
-    if relative > 0:
-        return relative * math.sqrt(scene.g_z * scene.H0)
-    return float(physics_cfg["velocity_smoothing"])
-
-
-def time_window_balanced_mean(pointwise: torch.Tensor, t: torch.Tensor, n_windows: int,
-                              scale: torch.Tensor | None = None, floor: float = 0.0) -> torch.Tensor:
-    """The mean of `pointwise`, with its gradient shared between n_windows windows of the times t.
-
-    The points are split by rank in t into n_windows windows of (nearly) equal count, m_k each window's mean, m the
-    plain mean. Each window is weighted c_k = 1 / s_k, s_k its own mean of `scale` (detached; None: of `pointwise`
-    itself), and the value is m * sum_k c_k m_k / sg(sum_k c_k m_k) (sg: detached), which equals m. Its gradient is
-    m * sum_k c_k grad m_k / sum_k c_k m_k. With scale None, c_k m_k = 1: every window's relative decrease counts
-    the same, whatever its residual's size; `floor` bounds every s_k from below (a window solved to that level is
-    not pushed further: without it, draining a window lowers its own scale without bound)."""
-    n = pointwise.numel()
-    k = max(1, min(int(n_windows), n))
-    window = torch.empty(n, dtype=torch.long, device=pointwise.device)
-    window[torch.argsort(t.detach())] = torch.arange(n, device=pointwise.device) * k // n
-    counts = torch.bincount(window, minlength=k).to(pointwise.dtype)
-
-    def window_means(values):
-        return torch.zeros(k, dtype=values.dtype, device=values.device).index_add(0, window, values) / counts
-
-    means = window_means(pointwise)
-    size = (means if scale is None else window_means(scale.to(pointwise.dtype))).detach()
-    weight = 1.0 / size.clamp_min(max(float(floor), torch.finfo(pointwise.dtype).tiny))
-    weighted = (weight * means).sum()
-    return pointwise.detach().mean() * weighted / weighted.detach().clamp_min(torch.finfo(pointwise.dtype).tiny)
 
 
 def build_formulation(scene, model_cfg, physics_cfg, loss_cfg) -> Formulation:

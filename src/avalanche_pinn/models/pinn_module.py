@@ -96,7 +96,7 @@ class PINNModule(L.LightningModule):
             if self._compiled_pde is None:  # compiled on first use (the point count is fixed, so once per run)
                 self._compiled_pde = torch.compile(self._pde_pointwise)
             pointwise_fn = self._compiled_pde
-        return self.formulation.pde_mean(self.net, self._weighted(pointwise_fn(coords), coords), coords)
+        return self._weighted(pointwise_fn(coords), coords).mean()
 
     def loss_terms(self, points) -> dict[str, torch.Tensor]:
         """Each active loss term at `points`, by name."""

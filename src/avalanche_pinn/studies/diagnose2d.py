@@ -55,31 +55,10 @@ SETTINGS: dict[str, tuple[str, ...]] = {
     "late_only": (),
     "projection_late_only": ("physics.friction_law=projection",),
     "projection_w_U_x10_late_only": ("physics.friction_law=projection", "physics.velocity_smoothing=0.01"),
-    # the formulation the diagnosis calls for: the pde term's gradient shared equally between 4 quantile windows of
-    # the collocation times (loss.pde_time_windows), and the projection's rest bowl widened to w_U = 0.05 sqrt(g_z H0)
-    # (0.073 m/s on C4, above every creep speed measured) with physics.velocity_smoothing_relative
-    "window4": ("loss.pde_time_windows=4",),
-    "projection_window4": ("physics.friction_law=projection", "loss.pde_time_windows=4"),
-    "projection_wide": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05"),
-    "projection_wide_late_only": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05"),
-    "projection_wide_window4": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05",
-                                "loss.pde_time_windows=4"),
-    # each window weighted by 1 / its mean (g h)^2 instead of 1 / its own residual (which rewards a window without
-    # bound for draining it: window4 went dry everywhere)
-    "projection_wide_window4_sources": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05",
-                                        "loss.pde_time_windows=4", "loss.pde_window_scale=sources"),
-    # each window weighted by 1 / its own residual, but never by more than 1 / (0.01 g H0)^2 (a window solved below
-    # 1 % of g H0 is not pushed further, so draining it pays at most that)
-    "projection_wide_window4_floor": ("physics.friction_law=projection", "physics.velocity_smoothing_relative=0.05",
-                                      "loss.pde_time_windows=4", "loss.pde_window_floor=0.01"),
 }
-# the settings `fixed-point` runs without --settings: the first seven, which the first study ran
-DEFAULT_SETTINGS = ("preset", "projection", "w_U_x10", "no_volume", "projection_no_volume", "late_only",
-                    "projection_late_only")
 # settings whose PDE term sees only the collocation points at t >= this (the reference's resting deposit): is it
 # the late residual itself that moves the deposit, or the early collapse's through the shared weights?
-POINTS_FROM = {"late_only": 0.47, "projection_late_only": 0.47, "projection_w_U_x10_late_only": 0.47,
-               "projection_wide_late_only": 0.47}
+POINTS_FROM = {"late_only": 0.47, "projection_late_only": 0.47, "projection_w_U_x10_late_only": 0.47}
 EVAL_TIMES = (0.05, 0.1, 0.23, 0.47, 0.7, 0.95)  # the fixed-point test's scoring snapshots
 LATE_TIME = 0.47  # from here the reference is at rest everywhere (its speed is exactly 0)
 REGIONS = ("wet", "ref_moving", "ref_rest", "ref_dry")
@@ -689,8 +668,7 @@ def main(argv: list[str] | None = None) -> int:
     y.add_argument("--run", help="a finished 2D Eulerian train.py run folder to score beside the reference")
     fp = sub.add_parser("fixed-point", help="fit to the reference, then train on the physics loss alone")
     fp.add_argument("--seeds", type=int, nargs="+", default=[0])
-    fp.add_argument("--settings", nargs="+", default=list(DEFAULT_SETTINGS),
-                    help=f"of: {', '.join(SETTINGS)} (default: {', '.join(DEFAULT_SETTINGS)})")
+    fp.add_argument("--settings", nargs="+", default=list(SETTINGS), help=f"of: {', '.join(SETTINGS)} (default: all)")
     fp.add_argument("--fit-cache", help="a folder where each seed's fitted weights are kept and read back (the fit "
                                         "is deterministic; it then runs once per seed)")
     fp.add_argument("--fit-steps", type=int, default=5000)
