@@ -108,19 +108,9 @@ def cli(argv: list[str] | None = None) -> None:
     """The command line, `python reference.py ARGS`: cli(ARGS) (argv None: sys.argv[1:]). A run folder that cannot be
     written is refused before Hydra (whose own failure to create it is a traceback); then Hydra runs main(). Bad input
     ends in SystemExit(2) after one line on stderr, as the script does (the tests call this in-process)."""
-    from avalanche_pinn.io import check_output_argv
+    from avalanche_pinn.io import check_output_argv, run_hydra_cli
 
-    args = sys.argv[1:] if argv is None else list(argv)
-    problem = check_output_argv(args, "outputs")
-    if problem:
-        print(f"error: {problem}", file=sys.stderr)
-        sys.exit(2)
-    saved = sys.argv
-    sys.argv = [saved[0] if argv is None else str(Path(__file__).resolve()), *args]
-    try:
-        main()  # Hydra reads the command line from sys.argv
-    finally:
-        sys.argv = saved
+    run_hydra_cli(main, __file__, argv, lambda args: check_output_argv(args, "outputs"))
 
 
 if __name__ == "__main__":

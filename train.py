@@ -133,19 +133,10 @@ def cli(argv: list[str] | None = None) -> None:
     own failure to create the folder is a traceback); a plain command line gets the fast preset; then Hydra runs
     main(). Bad input ends in SystemExit(2) after one line on stderr, as the script does (the tests call this
     in-process)."""
-    from avalanche_pinn.io import check_output_argv
+    from avalanche_pinn.io import check_output_argv, run_hydra_cli
 
-    args = sys.argv[1:] if argv is None else list(argv)
-    problem = check_output_argv(args, "outputs") or _explicit_run_dir_problem(args)
-    if problem:
-        print(f"error: {problem}", file=sys.stderr)
-        sys.exit(2)
-    saved = sys.argv
-    sys.argv = _default_preset([saved[0] if argv is None else str(Path(__file__).resolve()), *args])
-    try:
-        main()  # Hydra reads the command line from sys.argv
-    finally:
-        sys.argv = saved
+    run_hydra_cli(main, __file__, argv,
+                  lambda args: check_output_argv(args, "outputs") or _explicit_run_dir_problem(args), _default_preset)
 
 
 if __name__ == "__main__":

@@ -140,6 +140,28 @@ def unwritable_reason(folder: str | os.PathLike) -> str | None:
     return None
 
 
+def run_hydra_cli(main: Callable[[], Any], script: str, argv: list[str] | None,
+                  refuse: Callable[[list[str]], str | None],
+                  rewrite: Callable[[list[str]], list[str]] = lambda a: a) -> None:
+    """An entry point's command line (train.py, reference.py): `refuse(args)` names a problem to stop on before Hydra
+    (one line on stderr, SystemExit(2)); otherwise Hydra's `main()` runs with sys.argv set to the script and its
+    arguments (argv None: the process's own), optionally rewritten, and restored afterwards (the tests call it
+    in-process)."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else list(argv)
+    problem = refuse(args)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        sys.exit(2)
+    saved = sys.argv
+    sys.argv = rewrite([saved[0] if argv is None else str(Path(script).resolve()), *args])
+    try:
+        main()  # Hydra reads the command line from sys.argv
+    finally:
+        sys.argv = saved
+
+
 def check_output_argv(argv: list[str], default: str) -> str | None:
     """The one-line reason the run folder an entry point's command line asks for (hydra.run.dir=, or
     hydra.sweep.dir= with -m; else `default` under the working directory) cannot be written, or None."""
