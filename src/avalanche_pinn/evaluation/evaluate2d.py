@@ -7,6 +7,8 @@ from ..models.formulations import eulerian_fields_on_grid
 from ..reference.api import ReferenceResult
 from . import metrics
 
+REST_SPEED = 1e-3  # m/s: a reference cell slower than this is at rest (the solver's deposits are exactly 0)
+
 
 def predict_on_grid(net, x: np.ndarray, y: np.ndarray, t: np.ndarray) -> dict[str, np.ndarray]:
     """h, u, v of shape (nt, nx, ny) of an Eulerian network at the grid's cell centres and times. A formulation puts
@@ -44,10 +46,15 @@ def compare(pred: dict, ref, scene) -> tuple[dict[str, float], dict[str, np.ndar
     diag_p = flow_diagnostics(pred["h"], pred["u"], pred["v"], ref.x, ref.y, threshold)
     diag_r = flow_diagnostics(ref.h, ref.u, ref.v, ref.x, ref.y, threshold)
     v0 = scene.volume
+    # where the reference has stopped (wet, slower than REST_SPEED) in the window's second half: the PINN's speed there
+    late = (ref.t >= 0.5 * ref.t[-1])[:, None, None]
+    rest = late & (ref.h > threshold) & (np.hypot(ref.u, ref.v) < REST_SPEED)
     area_p, area_r = float(diag_p["wetted_area"][-1]), float(diag_r["wetted_area"][-1])
     scalars = {
         "rmse_h_global_m": metrics.time_mean(rmse_t),
         "iou_mean": metrics.time_mean(iou_t),
+        "depth_l1_rel_mean": metrics.time_mean(metrics.relative_l1(pred["h"], ref.h)),
+        "speed_at_ref_rest_m_s": metrics.speed_where_at_rest(pred["h"], np.hypot(pred["u"], pred["v"]), rest),
         "wetted_area_final_m2": area_p,
         "wetted_area_ref_final_m2": area_r,
         "area_excess_pct": 100.0 * (area_p - area_r) / area_r if area_r > 0 else float("nan"),

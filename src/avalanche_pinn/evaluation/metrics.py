@@ -48,3 +48,23 @@ def volume(h: np.ndarray, cell_area: float) -> np.ndarray:
     """Integral of h at each time (rectangle rule on a uniform grid)."""
     h = np.asarray(h, dtype=np.float64)
     return h.sum(axis=tuple(range(1, h.ndim))) * cell_area
+
+
+def relative_l1(predicted: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """sum |predicted - truth| / sum truth at each time (NaN where the truth is empty): the depth field's error, not
+    only the footprint's."""
+    p = np.asarray(predicted, dtype=np.float64)
+    q = np.asarray(truth, dtype=np.float64)
+    axes = tuple(range(1, q.ndim))
+    total = np.abs(q).sum(axis=axes)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, np.abs(p - q).sum(axis=axes) / total, np.nan)
+
+
+def speed_where_at_rest(h: np.ndarray, speed: np.ndarray, rest: np.ndarray) -> float:
+    """The h-weighted mean of `speed` over the cells (and times) of the mask `rest`: how fast a deposit creeps where
+    the truth has stopped. NaN where the mask is empty or holds no depth."""
+    h = np.clip(np.asarray(h, dtype=np.float64), 0.0, None)
+    rest = np.asarray(rest, dtype=bool)
+    mass = h[rest].sum()
+    return float((h * np.asarray(speed))[rest].sum() / mass) if mass > 0 else float("nan")
