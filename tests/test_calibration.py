@@ -173,6 +173,70 @@ def test_emulator_leave_one_out_error_is_reported_and_enters_the_likelihood():
     assert np.all(np.isfinite(vals))
 
 
+def test_param_scale_loo_matches_the_weighted_least_squares_shift_by_hand():
+    from types import SimpleNamespace
+
+    from avalanche_pinn.calibration.surrogate import param_scale_loo
+
+    A = np.array([[1.0, 0.5], [0.2, -1.0], [0.7, 0.3]])  # scores linear in the angles: J = A everywhere
+    em = SimpleNamespace(lo=np.zeros(2), hi=np.ones(2),
+                         predict_scores=lambda t: (np.atleast_2d(t) @ A.T, np.ones((len(np.atleast_2d(t)), 3))))
+    theta = np.array([[0.2, 0.3], [0.6, 0.1], [0.5, 0.9]])
+    rng = np.random.default_rng(3)
+    r = rng.standard_normal((3, 3))
+    v = rng.uniform(0.5, 2.0, (3, 3))
+    z2 = []
+    for i in range(3):
+        F = A.T @ np.diag(1 / v[i]) @ A
+        C = np.linalg.inv(F)
+        dth = C @ A.T @ (r[i] / v[i])
+        z2.append(dth**2 / np.diag(C))
+    want = np.mean(z2, axis=0)
+    scale, per = param_scale_loo(em, theta, r, v)
+    assert np.allclose(per, want, rtol=1e-6)
+    assert scale == pytest.approx(max(1.0, want.max()), rel=1e-6)
+    # residuals within their variance's reach give no factor; twice the residuals, four times the z^2
+    assert param_scale_loo(em, theta, 1e-3 * r, v)[0] == 1.0
+    assert np.allclose(param_scale_loo(em, theta, 2 * r, v)[1], 4 * want, rtol=1e-6)
+
+
+def test_emulator_param_scale_multiplies_the_variance_and_can_be_turned_off():
+    design = design_points({"a": (0, 1), "b": (0, 1)}, ["a", "b"], 24)
+    Y = np.c_[np.sin(5 * design[:, 0]) * design[:, 1], np.cos(4 * design[:, 1]) + design[:, 0] ** 2,
+              design[:, 0] * design[:, 1]]
+    on = fit_emulator(design, Y, [0, 0], [1, 1])
+    off = fit_emulator(design, Y, [0, 0], [1, 1], param_scale=False)
+    assert off.param_scale == 1.0 and off.loo_param_z2 is None
+    assert on.param_scale >= 1.0 and on.param_scale == pytest.approx(max(1.0, float(np.max(on.loo_param_z2))))
+    t = np.array([[0.31, 0.77], [0.5, 0.5]])
+    (m1, v1), (m0, v0) = on.predict_scores(t), off.predict_scores(t)
+    assert np.allclose(m1, m0) and np.allclose(v1, on.param_scale * v0)
+    assert spec_from_config(compose(["calibrate.emulator_param_scale=false"], config_name="calibrate").calibrate).emulator_param_scale is False
+
+
+def test_twin_truths_are_drawn_from_the_prior_and_a_different_truth_box_is_refused():
+    from avalanche_pinn.calibration.twins import draw_truths
+
+    for preset in ("calibration_twins", "calibration_twins_sequential"):
+        cfg = compose([f"experiment={preset}"], config_name="calibrate")
+        spec = spec_from_config(cfg.calibrate)
+        assert spec.bounds == {"delta_deg": (24.0, 32.0), "phi_deg": (20.0, 32.0)}  # the truth ranges
+        tw = dict(cfg.calibrate.twins)
+        t = draw_truths(spec, tw)
+        assert t.shape == (20, 2)
+        lo, hi = np.array(spec.lo_hi())
+        assert np.all(t >= lo) and np.all(t <= hi)
+        # uniform on the prior: the seeded draws scaled to the bounds
+        u = np.random.default_rng(int(tw["seed"])).random((20, 2))
+        assert np.allclose(t, lo + u * (hi - lo))
+        # a truth box equal to the prior is accepted, another one refused
+        ok = dict(tw, truth_bounds={"delta_deg": [24.0, 32.0], "phi_deg": [20.0, 32.0]})
+        assert np.allclose(draw_truths(spec, ok), t)
+        bad = dict(tw, truth_bounds={"delta_deg": [25.0, 31.0], "phi_deg": [20.0, 32.0]})
+        with pytest.raises(ValueError, match="truth_bounds"):
+            draw_truths(spec, bad)
+
+
 def test_twin_summary_coverage_and_binomial_interval(tmp_path):
     lo, hi = clopper_pearson(18, 20)
     assert 0.68 < lo < 0.69 and 0.98 < hi < 0.99  # exact interval of 18 / 20

@@ -19,6 +19,7 @@ profile_points: 81         # grid per parameter for the misfit profiles (and the
 fd_step_deg: 0.5           # finite-difference step of the Cramer-Rao sensitivities (solver runs at the estimate)
 crb: true
 max_components: 12         # principal components of each observed quantity emulated by a GP
+emulator_param_scale: true # the emulator's variance times the angles' leave-one-out mean square z (>= 1)
 sensitivity_n: 256         # SALib Sobol base sample on the emulator
 identifiable_max_fraction: 0.6   # a 90 % interval wider than this share of the bounds: not identifiable
 refine: auto               # second stage: the first estimate, its +-fd_step neighbours and refine_points more solves

@@ -10,6 +10,9 @@ defaults:
   - override /case: c4
 
 calibrate:
+  bounds:                    # the prior, and the box the truths are drawn from (twins.draw_truths): equal, so
+    delta_deg: [24.0, 32.0]  #   that a calibrated posterior's 90 % intervals cover 90 % of the truths
+    phi_deg: [20.0, 32.0]
   n_design: 16
   refine: true
   n_walkers: 24
@@ -19,9 +22,6 @@ calibrate:
   twins:
     n_trials: 20
     seed: 0
-    truth_bounds:
-      delta_deg: [24.0, 32.0]
-      phi_deg: [20.0, 32.0]
     data: [points10, map]
     noise_mm: [1.0]
 sweep_dir: multirun/calibration_twins_sequential/${now:%Y-%m-%d_%H-%M-%S}

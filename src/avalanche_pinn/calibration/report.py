@@ -84,6 +84,30 @@ def twin_summary(rows: Iterable[dict]) -> list:
     return out
 
 
+def in_bar_probability(n: int, p: float = 0.9, lo: float = 0.80, hi: float = 0.97) -> float:
+    """Probability that k ~ Binomial(n, p) covered trials give a coverage k / n inside [lo, hi]: how often a
+    perfectly calibrated 90 % interval meets the coverage bar over n trials."""
+    from scipy.stats import binom
+
+    ks = [k for k in range(n + 1) if lo - 1e-12 <= k / n <= hi + 1e-12]
+    return float(sum(binom.pmf(k, n, p) for k in ks))
+
+
+def chance_line(summ: list) -> str:
+    """The binomial reading of the coverage count: the settings a calibrated interval would miss by chance."""
+    ns = sorted({int(s["trials"]) for s in summ})
+    probs = {n: in_bar_probability(n) for n in ns}
+    expected = sum(1 - probs[int(s["trials"])] for s in summ)
+    each = ", ".join(f"{100 * probs[n]:.1f} % with {n} trials" for n in ns)
+    return (f"By chance alone: a perfectly calibrated 90 % interval lands inside 80-97 % with probability {each} "
+            f"(binomial), so about {expected:.1f} of {len(summ)} settings would miss the bar even then.")
+
+
+def _scale_note(v: dict) -> str:
+    s = v.get("param_scale_loo")
+    return f", variance x {s:.2f} from the angles' LOO" if s is not None else ""
+
+
 def _read_csv(path: Path) -> list:
     import pandas as pd
 
@@ -203,13 +227,15 @@ def write_report(d: Path) -> Path:
                                             "identifiable_share": "{:.2f}"}))
         ok = [s for s in summ if 0.80 <= s["coverage"] <= 0.97]
         parts.append(f"\nCoverage inside 80-97 %: {len(ok)} of {len(summ)} settings.\n")
+        parts.append(chance_line(summ) + "\n")
         for f in sorted(p for p in d.glob("twins_*.json") if not p.name.startswith("twins_seq_")):
             mm = json.loads(f.read_text())
             parts.append(f"- {mm['case']}: {mm['solver_runs']} solver runs ({mm['design_runs']} design), "
                          f"{mm['wall_time_s']:.0f} s wall in all ({mm['solve_wall_s']:.0f} s solving, "
                          f"{mm['posterior_wall_s']:.0f} s of posteriors) on {mm['workers']} workers; emulator "
                          f"leave-one-out RMS: " + ", ".join(f"{k} {v['loo_rmse_mm']:.3g} mm ({v['components']} "
-                                                             f"components)" for k, v in mm["emulators"].items())
+                                                             f"components{_scale_note(v)})"
+                                                             for k, v in mm["emulators"].items())
                          + "\n")
     sq = d / "twins_sequential.csv"
     if sq.is_file():

@@ -23,7 +23,8 @@ logging.getLogger("emcee").setLevel(logging.ERROR)  # short-chain autocorrelatio
 def fit_block_emulator(block: Block, design: np.ndarray, runs: Sequence[Run], spec: CalibrationSpec) -> Emulator:
     Y = np.stack([block.extract(r) / block.scale for r in runs])
     lo, hi = spec.lo_hi()
-    return fit_emulator(design, Y, lo, hi, max_components=spec.max_components, seed=spec.seed)
+    return fit_emulator(design, Y, lo, hi, max_components=spec.max_components, seed=spec.seed,
+                        param_scale=spec.emulator_param_scale)
 
 
 def posterior_from(spec: CalibrationSpec, pairs: Sequence[tuple], seed: Optional[int] = None,
@@ -109,7 +110,8 @@ def second_stage(spec: CalibrationSpec, blocks_obs: Sequence[tuple], design: np.
     ems = []
     for b, _ in blocks_obs:
         Y = np.stack([b.extract(runs[i]) / b.scale for i in idx])
-        ems.append(fit_emulator(d_loc, Y, box[0], box[1], max_components=spec.max_components, seed=spec.seed))
+        ems.append(fit_emulator(d_loc, Y, box[0], box[1], max_components=spec.max_components, seed=spec.seed,
+                                param_scale=spec.emulator_param_scale))
         ems[-1].floor = floor
     pos = posterior_from(spec, [(em, b, obs) for em, (b, obs) in zip(ems, blocks_obs)], seed=seed,
                          lo=box[0], hi=box[1])
@@ -294,7 +296,9 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
         "emulator": {b.name: {"components": em.k, "explained_variance": em.explained,
                               "loo_rmse_whitened": em.loo_rmse,
                               "loo_rmse_unit": "mm" if b.kind in ("points", "map") else "sigma",
-                              "variance_scale_loo": em.var_scale.tolist(), "truncation_var": em.tau2}
+                              "variance_scale_loo": em.var_scale.tolist(), "truncation_var": em.tau2,
+                              "param_scale_loo": em.param_scale,
+                              "loo_param_z2": None if em.loo_param_z2 is None else em.loo_param_z2.tolist()}
                      for em, b in zip(ems, blocks)},
         "sensitivity_sobol": sens,
         # the largest value each observed quantity reached over the design (says whether a value is reachable)

@@ -138,9 +138,9 @@ def main(argv: list | None = None) -> int:
     tw = dict(_plain(cfg.calibrate.twins))
     kinds = [str(k) for k in tw["data"]]
     noise = 1.0
-    lo_t = np.array([float(tw["truth_bounds"][p][0]) for p in spec.params])
-    hi_t = np.array([float(tw["truth_bounds"][p][1]) for p in spec.params])
-    truths = lo_t + np.random.default_rng(int(tw["seed"])).random((int(tw["n_trials"]), len(spec.params))) * (hi_t - lo_t)
+    from .twins import draw_truths
+
+    truths = draw_truths(spec, tw)
     truths = truths[:a.trials]
     design64 = design_points(spec.bounds, spec.params, 64, spec.design, spec.seed)
     design16 = design_points(spec.bounds, spec.params, 16, spec.design, spec.seed)

@@ -41,6 +41,7 @@ class CalibrationSpec:
     fd_step_deg: float = 0.5
     crb: bool = True
     max_components: int = 12
+    emulator_param_scale: bool = True  # the angles' leave-one-out factor on the emulator's variance (surrogate.py)
     sensitivity_n: int = 256
     identifiable_max_fraction: float = 0.6
     # the second, sequential stage: solves around the first posterior, a local emulator there (run.refine_box)
@@ -140,6 +141,7 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         fd_step_deg=_num(cfg, "fd_step_deg", 0.5),
         crb=bool(cfg.get("crb", True)),
         max_components=_num(cfg, "max_components", 12, int),
+        emulator_param_scale=bool(cfg.get("emulator_param_scale", True)),
         sensitivity_n=_num(cfg, "sensitivity_n", 256, int),
         identifiable_max_fraction=_num(cfg, "identifiable_max_fraction", 0.6),
         refine=_refine(cfg.get("refine", "auto")),

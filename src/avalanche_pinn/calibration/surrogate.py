@@ -6,11 +6,20 @@ unit mean square (never shrunk below the GP's own), and floored at the component
 error: that variance enters the likelihood, so an imperfect emulator
 widens the posterior instead of making it over-confident. The variance left outside the retained components
 (tau^2 per value) is added to the noise of the orthogonal complement.
+
+Per-component calibration ignores that the components' errors are correlated, and the angles see their errors
+through the sensitivities: one more factor (`param_scale`, >= 1) scales every component's variance so that the
+leave-one-out residuals, carried to the angles the way an exact-data posterior carries them (the weighted least
+squares shift (J^T V^-1 J)^-1 J^T V^-1 r at each design point, J the emulator's sensitivities there, V the
+component variances a point off the design gets), have unit mean square in units of the posterior's sd
+(J^T V^-1 J)^-1/2, in every angle (the largest of the angles' mean squares). It is set from the design's own
+held-out errors only (param_scale_loo).
 """
 from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Optional
 
 import numpy as np
 
@@ -35,6 +44,8 @@ class Emulator:
     loo_rmse_components: np.ndarray  # (k,)
     explained: float  # share of the design variance in the retained components
     floor: bool = True  # the predictive variance never below the component's leave-one-out error (predict_scores)
+    param_scale: float = 1.0  # every component's variance times this (param_scale_loo; 1: off)
+    loo_param_z2: Optional[np.ndarray] = None  # (d,) the angles' mean square LOO z before param_scale
 
     @property
     def k(self) -> int:
@@ -62,7 +73,9 @@ class Emulator:
         var = (var * (self.y_std**2 * self.var_scale)[:, None]).T
         # never below the component's leave-one-out mean square error: near the design points the GP's variance
         # shrinks to its nugget, while its error between them is what LOO measures (matters with exact data)
-        return mean, (np.maximum(var, self.loo_rmse_components[None, :] ** 2) if self.floor else var)
+        if self.floor:
+            var = np.maximum(var, self.loo_rmse_components[None, :] ** 2)
+        return mean, var * self.param_scale
 
     def predict(self, theta: np.ndarray) -> np.ndarray:
         """Emulated whitened outputs (b, m)."""
@@ -101,12 +114,38 @@ def _fit_gp(X: np.ndarray, y: np.ndarray, seed: int):
     loo_r = alpha / dinv
     loo_var = 1.0 / dinv
     z2 = float(np.mean(loo_r**2 / loo_var))
-    return amp, length, nugget, Linv, alpha, y_mean, y_std, max(1.0, z2), loo_r * y_std
+    return amp, length, nugget, Linv, alpha, y_mean, y_std, max(1.0, z2), loo_r * y_std, loo_var * y_std**2
+
+
+def param_scale_loo(em: "Emulator", theta: np.ndarray, loo_resid: np.ndarray, loo_var: np.ndarray,
+                    rel_step: float = 1e-3) -> tuple[float, np.ndarray]:
+    """The factor on the emulator's variance from its leave-one-out residuals seen by the angles (module doc).
+    theta (n, d) the design in degrees; loo_resid, loo_var (n, k) in score units, loo_var already with the
+    per-component calibration (var_scale, the floor). At each design point i, J_i (k, d) the central differences
+    of the emulated scores, F_i = J_i^T V_i^-1 J_i, the shift dtheta_i = F_i^+ J_i^T V_i^-1 r_i and
+    z_ij = dtheta_ij / sqrt((F_i^+)_jj). Returns (max(1, max_j mean_i z_ij^2), mean_i z_ij^2 per angle)."""
+    theta = np.atleast_2d(np.asarray(theta, float))
+    n, d = theta.shape
+    h = rel_step * (em.hi - em.lo)
+    pts = np.concatenate([theta + s * h[j] * np.eye(d)[j] for j in range(d) for s in (1.0, -1.0)], axis=0)
+    mean, _ = em.predict_scores(pts)  # (2 d n, k)
+    J = np.stack([(mean[(2 * j) * n:(2 * j + 1) * n] - mean[(2 * j + 1) * n:(2 * j + 2) * n]) / (2 * h[j])
+                  for j in range(d)], axis=2)  # (n, k, d)
+    z2 = np.zeros((n, d))
+    for i in range(n):
+        Jv = J[i] / loo_var[i][:, None]
+        C = np.linalg.pinv(J[i].T @ Jv)
+        dth = C @ (Jv.T @ loo_resid[i])
+        sd = np.sqrt(np.maximum(np.diag(C), 1e-300))
+        z2[i] = (dth / sd) ** 2
+    per = np.mean(z2, axis=0)
+    return float(max(1.0, np.max(per))), per
 
 
 def fit_emulator(theta: np.ndarray, Y: np.ndarray, lo, hi, max_components: int = 12, seed: int = 0,
-                 explained: float = 1.0 - 1e-7) -> Emulator:
-    """Fit the emulator to design angles theta (n, d) (degrees) and whitened outputs Y (n, m)."""
+                 explained: float = 1.0 - 1e-7, param_scale: bool = True) -> Emulator:
+    """Fit the emulator to design angles theta (n, d) (degrees) and whitened outputs Y (n, m); param_scale: the
+    angles' leave-one-out factor on its variance (param_scale_loo), else 1."""
     theta = np.atleast_2d(np.asarray(theta, float))
     Y = np.asarray(Y, float)
     n, m = Y.shape
@@ -129,12 +168,17 @@ def fit_emulator(theta: np.ndarray, Y: np.ndarray, lo, hi, max_components: int =
     # truncation variance per value, with the degrees of freedom the components took
     tau2 = float(np.sum(resid**2) / (max(n - k - 1, 1) * m))
     parts = [_fit_gp(X, C[:, j], seed + j) for j in range(k)]
-    amp, length, nugget, Linv, alpha, y_mean, y_std, vs, loo = (np.array(v) for v in zip(*parts))
+    amp, length, nugget, Linv, alpha, y_mean, y_std, vs, loo, loo_v = (np.array(v) for v in zip(*parts))
     loo_rmse_c = np.sqrt(np.mean(loo**2, axis=1))
     loo_rmse = float(np.sqrt((np.sum(loo**2) / n + tau2 * m * (n - k - 1) / max(n, 1)) / m))
-    return Emulator(lo=lo, hi=hi, mean=mean, W=W, X=X, amp=amp, length=length, nugget=nugget, Linv=Linv,
-                    alpha=alpha, y_mean=y_mean, y_std=y_std, var_scale=vs, tau2=tau2, loo_rmse=loo_rmse,
-                    loo_rmse_components=loo_rmse_c, explained=float(var[:k].sum() / total) if total > 0 else 1.0)
+    em = Emulator(lo=lo, hi=hi, mean=mean, W=W, X=X, amp=amp, length=length, nugget=nugget, Linv=Linv,
+                  alpha=alpha, y_mean=y_mean, y_std=y_std, var_scale=vs, tau2=tau2, loo_rmse=loo_rmse,
+                  loo_rmse_components=loo_rmse_c, explained=float(var[:k].sum() / total) if total > 0 else 1.0)
+    if param_scale:
+        # the variance a point off the design gets, as predict_scores gives it: calibrated and floored
+        v = np.maximum((loo_v * vs[:, None]).T, loo_rmse_c[None, :] ** 2)
+        em.param_scale, em.loo_param_z2 = param_scale_loo(em, theta, loo.T, v)
+    return em
 
 
 class BlockLikelihood:

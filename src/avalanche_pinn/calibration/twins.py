@@ -63,6 +63,24 @@ def width_factors(em, J: np.ndarray, theta: np.ndarray, noise: float) -> list:
     return out
 
 
+def draw_truths(spec, tw: dict) -> np.ndarray:
+    """The twins' true angle sets (n_trials, d): uniform on the prior, calibrate.bounds, seeded by
+    calibrate.twins.seed. Drawn from the prior, a calibrated posterior's 90 % intervals cover 90 % of them on
+    average (simulation-based calibration); truths from a box narrower than the prior make a prior-like interval
+    cover every truth. A calibrate.twins.truth_bounds other than calibrate.bounds is refused (ValueError)."""
+    lo, hi = (np.asarray(v, float) for v in spec.lo_hi())
+    tb = tw.get("truth_bounds")
+    if tb:
+        for p in spec.params:
+            b = tb.get(p)
+            if b is None or len(b) != 2 or (float(b[0]), float(b[1])) != tuple(spec.bounds[p]):
+                raise ValueError(f"calibrate.twins.truth_bounds.{p}={b!r} differs from calibrate.bounds.{p}="
+                                 f"{list(spec.bounds[p])}: the twins draw their truths from the prior; set "
+                                 f"calibrate.bounds to the truth box")
+    rng = np.random.default_rng(int(tw.get("seed", 0)))
+    return lo + rng.random((int(tw.get("n_trials", 20)), len(spec.params))) * (hi - lo)
+
+
 def farthest_points(mask: np.ndarray, x: np.ndarray, y: np.ndarray, n: int, start: tuple) -> np.ndarray:
     """n cell centres of the mask by farthest-point sampling, starting from the mask cell nearest `start`."""
     ii, jj = np.nonzero(mask)
@@ -218,14 +236,8 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
             raise ValueError(f"calibrate.twins.data: unknown data kind {k!r}; expected points10, points40, map")
     noises = [float(v) for v in tw.get("noise_mm", [0.0, 1.0, 3.0])]
     n_trials = int(tw.get("n_trials", 20))
-    tb = tw.get("truth_bounds") or {}
-    lo_t = np.array([float(tb[p][0]) for p in spec.params])
-    hi_t = np.array([float(tb[p][1]) for p in spec.params])
     lo, hi = spec.lo_hi()
-    if np.any(lo_t < lo) or np.any(hi_t > hi):
-        raise ValueError("calibrate.twins.truth_bounds must lie inside calibrate.bounds")
-    rng = np.random.default_rng(int(tw.get("seed", 0)))
-    truths = lo_t + rng.random((n_trials, len(spec.params))) * (hi_t - lo_t)
+    truths = draw_truths(spec, tw)
     design = design_points(spec.bounds, spec.params, spec.n_design, spec.design, spec.seed)
     step = np.full(len(spec.params), spec.fd_step_deg)
     sequential = spec.refine is not False  # the presets set it: calibration_twins false, ..._sequential true
@@ -297,7 +309,9 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
             "posterior_wall_s": wall_post, "sequential": sequential,
             "refine": {"points": spec.refine_points, "min_points": spec.refine_min_points,
                        "quantile": spec.refine_quantile, "pad": spec.refine_pad} if sequential else None,
-            "emulators": {k: {"components": e.k, "loo_rmse_mm": e.loo_rmse, "explained": e.explained}
+            "emulators": {k: {"components": e.k, "loo_rmse_mm": e.loo_rmse, "explained": e.explained,
+                              "param_scale_loo": e.param_scale,
+                              "loo_param_z2": None if e.loo_param_z2 is None else e.loo_param_z2.tolist()}
                           for k, e in ems.items()},
             "truths": truths.tolist(), "noise_mm": noises, "data": kinds,
             "mcmc": {"walkers": spec.n_walkers, "steps": spec.n_steps, "burn": spec.n_burn}}
