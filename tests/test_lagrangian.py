@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 import torch
 
 from avalanche_pinn.config import ConfigError, validate
@@ -303,12 +304,29 @@ def test_label_collocation_needs_the_lagrangian_frame():
 def test_tiny_lagrangian_run_conserves_volume_and_writes_every_output(tmp_path):
     from avalanche_pinn.pipeline import train
 
+    # with time-marching (data.time_march_stages): two windows over the first half of the six steps
     cfg = compose(["experiment=lagrangian", "trainer.epochs=6", "data.n_collocation=128", "model.width=8",
                    "model.depth=2", "trainer.val_every=3", "trainer.ckpt_every=3", "trainer.log_every=2",
                    "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=5",
-                   "reference.progress=false"])
+                   "reference.progress=false", "data.time_march_stages=2"])
     metrics = train(cfg, tmp_path)
     assert metrics["status"] == "ok" and metrics["epochs"] == 6
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(tmp_path / "tb")).Reload()
+    horizons = {e.step: e.value for e in events.Scalars("train/time_horizon_s")}
+    t_c, t_max = cfg.data.log_time_scale, cfg.case.t_max
+    assert horizons[0] == pytest.approx(t_c * math.expm1(0.5 * math.log1p(t_max / t_c)), rel=1e-6)
+    assert max(horizons) <= 3 and horizons[max(horizons)] == pytest.approx(t_max, rel=1e-6)
+    # issue 31's yardstick (studies/pinn2d) recomputes the run's metrics from its fields and the reference
+    from avalanche_pinn.studies.pinn2d import score_run as yardstick
+
+    (tmp_path / ".hydra").mkdir()
+    OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")
+    row = yardstick(tmp_path, "tiny")
+    for key in ("iou_mean", "rmse_h_global_m", "depth_l1_rel_mean", "speed_at_ref_rest_m_s", "volume_ratio_min"):
+        assert row[key] == pytest.approx(metrics[key], rel=1e-9, nan_ok=True), key
+    assert (row["label"], row["case"], row["epochs"], row["holdout_loss"]) == ("tiny", "c4", 6, metrics["holdout_loss"])
     # the volume on the grid is the smoothed pile's at every snapshot, to the lattice's quadrature
     v_smoothed = cfg.case.H0_m * math.pi * (cfg.case.R0_m**2 + math.pi**2 * 0.005**2 / 12) / (math.pi * cfg.case.R0_m**2 * cfg.case.H0_m)
     assert metrics["volume_ratio_min"] == pytest.approx(v_smoothed, rel=5e-3)
@@ -325,12 +343,8 @@ def test_tiny_lagrangian_run_conserves_volume_and_writes_every_output(tmp_path):
     assert (moments.mean_rx_g**2 + moments.mean_ry_g**2 <= moments.mean_square_g2 * (1 + 1e-6)).all()
     assert metrics["residual_moment_rms_g"] > 0
     # the run rebuilt from its config and checkpoint (pipeline.load_run) scores the same held-out loss
-    from omegaconf import OmegaConf
-
     from avalanche_pinn.pipeline import score_run
 
-    (tmp_path / ".hydra").mkdir()
-    OmegaConf.save(cfg, tmp_path / ".hydra" / "config.yaml")
     assert score_run(tmp_path)["holdout_loss"] == pytest.approx(metrics["holdout_loss"], rel=1e-5)
 
 
