@@ -229,6 +229,8 @@ def test_twin_truths_are_drawn_from_the_prior_and_a_different_truth_box_is_refus
         # uniform on the prior: the seeded draws scaled to the bounds
         u = np.random.default_rng(int(tw["seed"])).random((20, 2))
         assert np.allclose(t, lo + u * (hi - lo))
+        # more trials extend the same draws: trial t's truth does not depend on n_trials
+        assert np.allclose(draw_truths(spec, dict(tw, n_trials=40))[:20], t)
         # a truth box equal to the prior is accepted, another one refused
         ok = dict(tw, truth_bounds={"delta_deg": [24.0, 32.0], "phi_deg": [20.0, 32.0]})
         assert np.allclose(draw_truths(spec, ok), t)
@@ -271,6 +273,33 @@ def test_paper_areas_file_matches_the_paper_table():
 
 
 # ---- end to end on a coarse grid ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("preset", ["calibration_twins", "calibration_twins_sequential"])
+def test_tiny_twin_study_runs_the_chosen_trials_and_writes_its_rows(tmp_path, preset):
+    """Both twin presets end to end on a coarse grid: trials first_trial..n_trials-1 only, one row per trial and
+    angle with the truth drawn from the prior."""
+    import csv
+
+    from avalanche_pinn.calibration.twins import COLUMNS, SEQ_COLUMNS, draw_truths, run_twins
+
+    ov = [f"experiment={preset}", "case=c4", f"reference.cache_dir={tmp_path / 'cache'}", "reference.dx=0.04",
+          "calibrate.n_design=12", "calibrate.n_steps=200", "calibrate.n_burn=50", "calibrate.n_walkers=8",
+          "calibrate.profile_points=21", "calibrate.workers=1", "calibrate.twins.n_trials=3",
+          "++calibrate.twins.first_trial=1", "calibrate.twins.data=[points10]", "calibrate.twins.noise_mm=[1.0]"]
+    cfg = compose(ov, config_name="calibrate")
+    meta = run_twins(cfg, tmp_path / "out")
+    seq = preset.endswith("sequential")
+    with open(tmp_path / "out" / f"{'twins_seq' if seq else 'twins'}_c4.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == list(SEQ_COLUMNS if seq else COLUMNS)
+    assert sorted({int(r["trial"]) for r in rows}) == [1, 2] and len(rows) == 4 and meta["trials"] == 2
+    truths = draw_truths(spec_from_config(cfg.calibrate), dict(cfg.calibrate.twins))
+    for r in rows:
+        i = ["delta_deg", "phi_deg"].index(r["param"])
+        assert float(r["truth"]) == pytest.approx(truths[int(r["trial"])][i])
+        assert int(r["covered"]) == int(float(r["q05"]) <= float(r["truth"]) <= float(r["q95"]))
+        assert float(r["crb_width_90"]) > 0
+
+
 def test_tiny_calibration_recovers_delta_and_flags_phi_not_identifiable(tmp_path):
     """P1-P10 from a coarse C4 solve at delta = 26.5 deg: delta recovered inside its interval; phi from ten points
     is not identifiable and the run says so."""

@@ -22,6 +22,7 @@ calibrate:
   profile_points: 51
   twins:
     n_trials: 20
+    first_trial: 0           # more trials later: n_trials=40 first_trial=20 runs trials 20-39 (0-19 unchanged)
     seed: 0
     data: [points10, points40, map]
     noise_mm: [0.0, 1.0, 3.0]

@@ -314,20 +314,11 @@ def calibrate_pinn(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) 
                           "fitted_is": "the members' mean depth at the points (the network's mapped mass)"}
     tc = p["train_cfg"]
     wall = time.perf_counter() - t0
-    fixed = {k: float(case[k]) for k in ("delta_deg", "phi_deg") if k not in spec.params}
+    from .run import report_head
+
     report = {
-        "case": case.get("name"),
-        "engine": "pinn",
-        "status": "ok",
-        "estimate_is": "ensemble mean (each member: the angle's mean over its last steps)",
-        "params": list(spec.params),
-        "fixed": fixed,
-        "parameters": summary,
-        "identifiable": {n: summary[n]["identifiable"] for n in spec.params},
-        "misfit_at_estimate": misfit,
-        "observations": [{"name": b.name, "kind": b.kind, "n_values": b.size, "noise_sigma": b.noise,
-                          "noise_unit": "mm"} for b in blocks],
-        "synthetic_truth": truth,
+        **report_head(case, spec, "pinn", "ensemble mean (each member: the angle's mean over its last steps)", summary,
+                      misfit, blocks, truth),
         "pinn": {"preset": settings["preset"], "overrides": settings["overrides"], "seeds": settings["seeds"],
                  "steps": int(tc.trainer.epochs), "angle_lr": settings["lr"], "warmup_steps": settings["warmup_steps"],
                  "average_last": settings["average_last"], "w_data": float(tc.loss.w_data),

@@ -278,20 +278,8 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
             summary[n]["width_over_crb"] = float(summary[n]["width_90"] / w) if w > 0 and math.isfinite(w) else None
         if truth is not None:
             summary[n]["truth"] = truth[n]
-    fixed = {k: float(case[k]) for k in ("delta_deg", "phi_deg") if k not in spec.params}
     report = {
-        "case": case.get("name"),
-        "engine": spec.engine,
-        "status": "ok",
-        "estimate_is": "posterior median",
-        "params": list(spec.params),
-        "fixed": fixed,
-        "parameters": summary,
-        "identifiable": {n: summary[n]["identifiable"] for n in spec.params},
-        "misfit_at_estimate": misfit,
-        "observations": [{"name": b.name, "kind": b.kind, "n_values": b.size, "noise_sigma": b.noise,
-                          "noise_unit": "mm" if b.kind in ("points", "map") else "sigma"} for b in blocks],
-        "synthetic_truth": truth,
+        **report_head(case, spec, spec.engine, "posterior median", summary, misfit, blocks, truth),
         "design": {"stage1": spec.design, "stage1_runs": int(len(design)), "refine": refine_info},
         "emulator": {b.name: {"components": em.k, "explained_variance": em.explained,
                               "loo_rmse_whitened": em.loo_rmse,
@@ -314,6 +302,26 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
     }
     write_outputs(out_dir, spec, report, all_design, all_runs, pos, blocks, check, truth, n_stage1=len(design))
     return report
+
+
+def report_head(case: dict, spec: CalibrationSpec, engine: str, estimate_is: str, summary: dict, misfit: dict,
+                blocks: Sequence[Block], truth: Optional[dict]) -> dict:
+    """The part of calibration.json both engines write: case, engine, the angles' summary, the fixed angles, the
+    misfit at the estimate, the observations and the synthetic truth (None for observed data)."""
+    return {
+        "case": case.get("name"),
+        "engine": engine,
+        "status": "ok",
+        "estimate_is": estimate_is,
+        "params": list(spec.params),
+        "fixed": {k: float(case[k]) for k in ("delta_deg", "phi_deg") if k not in spec.params},
+        "parameters": summary,
+        "identifiable": {n: summary[n]["identifiable"] for n in spec.params},
+        "misfit_at_estimate": misfit,
+        "observations": [{"name": b.name, "kind": b.kind, "n_values": b.size, "noise_sigma": b.noise,
+                          "noise_unit": "mm" if b.kind in ("points", "map") else "sigma"} for b in blocks],
+        "synthetic_truth": truth,
+    }
 
 
 def write_outputs(out_dir: Path, spec, report: dict, design, runs, pos, blocks, check, truth,

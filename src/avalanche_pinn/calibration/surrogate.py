@@ -24,8 +24,22 @@ from typing import Optional
 import numpy as np
 
 
+class _Components:
+    """k (retained components) and m (values) of a model with an orthonormal basis W (m, k) of its outputs."""
+
+    W: np.ndarray
+
+    @property
+    def k(self) -> int:
+        return int(self.W.shape[1])
+
+    @property
+    def m(self) -> int:
+        return int(self.W.shape[0])
+
+
 @dataclass
-class Emulator:
+class Emulator(_Components):
     lo: np.ndarray
     hi: np.ndarray
     mean: np.ndarray  # (m,) whitened output mean over the design
@@ -46,14 +60,6 @@ class Emulator:
     floor: bool = True  # the predictive variance never below the component's leave-one-out error (predict_scores)
     param_scale: float = 1.0  # every component's variance times this (param_scale_loo; 1: off)
     loo_param_z2: Optional[np.ndarray] = None  # (d,) the angles' mean square LOO z before param_scale
-
-    @property
-    def k(self) -> int:
-        return int(self.W.shape[1])
-
-    @property
-    def m(self) -> int:
-        return int(self.W.shape[0])
 
     def _unit(self, theta: np.ndarray) -> np.ndarray:
         return (np.atleast_2d(theta) - self.lo) / (self.hi - self.lo)
@@ -200,7 +206,7 @@ class BlockLikelihood:
         return -0.5 * np.sum((self.a[None, :] - mean) ** 2 / v + np.log(v), axis=1) + self.const
 
 
-class StencilModel:
+class StencilModel(_Components):
     """The solver's outputs near a centre from its five-point stencil (the centre and +-h along each angle; for d
     angles 2d + 1 runs): along each axis the parabola through the three runs, summed (no cross term). Its values are
     linear combinations of the stencil's runs, so they lie in their affine span: W is an orthonormal basis of the
@@ -221,14 +227,6 @@ class StencilModel:
         self.var_floor = float(var_floor)
         self.tau2 = 0.0
         self.loo_rmse = float("nan")
-
-    @property
-    def k(self) -> int:
-        return int(self.W.shape[1])
-
-    @property
-    def m(self) -> int:
-        return int(self.W.shape[0])
 
     def predict_scores(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         t = (np.atleast_2d(theta) - self.centre) / self.step  # (b, d) in steps

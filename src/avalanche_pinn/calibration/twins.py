@@ -103,20 +103,25 @@ def _task(args: tuple) -> list:
     spec = st["spec"]
     block = st["blocks"][kind]
     em = st["emulators"][kind]
-    truth_run = st["truth_runs"][trial]
-    rng = np.random.default_rng([spec.seed, trial, st["kinds"].index(kind), int(round(noise * 1000))])
-    clean = block.extract(truth_run)
-    obs = noisy(clean, block.scale, noise, rng)
+    obs = _observe(trial, kind, noise)
     block.noise = noise
     t0 = time.perf_counter()
     pos = posterior_from(spec, [(em, block, obs)], seed=spec.seed + trial)
     wall = time.perf_counter() - t0
-    J = st["jacobians"][kind][trial]
+    return _trial_rows(st, spec, pos["summary"], trial, kind, noise, st["jacobians"][kind][trial], em.loo_rmse,
+                       wall)
+
+
+def _trial_rows(st: dict, spec, summary: dict, trial: int, kind: str, noise: float, J: np.ndarray,
+                loo_rmse: float, wall: float) -> list:
+    """One row (COLUMNS) per angle of one trial's posterior summary: its interval against the truth and the
+    Cramer-Rao widths from the sensitivities J (whitened outputs per degree; joint and with the other angle
+    known; 0 for exact data)."""
     crb = crb_from_jacobians([J], [noise])
     Jw = J / noise if noise > 0 else None
     rows = []
     for i, name in enumerate(spec.params):
-        s = pos["summary"][name]
+        s = summary[name]
         tv = st["truths"][trial][i]
         if Jw is not None:
             fii = float(Jw[:, i] @ Jw[:, i])
@@ -130,7 +135,7 @@ def _task(args: tuple) -> list:
                      "covered": int(s["interval_90"][0] <= tv <= s["interval_90"][1]), "crb_width_90": w,
                      "crb_width_90_conditional": cond,
                      "width_over_crb": s["width_90"] / w if w > 0 and math.isfinite(w) else float("nan"),
-                     "identifiable": int(s["identifiable"]), "emulator_loo_rmse_mm": em.loo_rmse,
+                     "identifiable": int(s["identifiable"]), "emulator_loo_rmse_mm": loo_rmse,
                      "posterior_wall_s": wall})
     return rows
 
@@ -180,36 +185,21 @@ def _task_stage2(args: tuple) -> list:
     m2 = 2 * len(spec.params)
     fd, fd_runs = s1["thetas"][1:1 + m2], runs2[1:1 + m2]
     J = post.jacobian_from_points([block.extract(r) / block.scale for r in fd_runs], fd)
-    crb = crb_from_jacobians([J], [noise])
-    Jw = J / noise if noise > 0 else None
     est2 = np.array([pos["summary"][n]["estimate"] for n in spec.params])
     f1 = width_factors(st["emulators"][kind], J, s1["est"], noise)
     f2 = width_factors(pos["emulators"][0], J, est2, noise)
     edge = box_edge_mass(pos["samples"], s1["box"], spec)
-    rows = []
-    for i, name in enumerate(spec.params):
-        s, a = pos["summary"][name], s1["summary"][name]
+    rows = _trial_rows(st, spec, pos["summary"], trial, kind, noise, J, pos["emulators"][0].loo_rmse, wall)
+    for i, (name, row) in enumerate(zip(spec.params, rows)):
+        a = s1["summary"][name]
         tv = st["truths"][trial][i]
-        if Jw is not None:
-            fii = float(Jw[:, i] @ Jw[:, i])
-            cond = 2 * post.Z90 / math.sqrt(fii) if fii > 0 else math.inf
-        else:
-            cond = 0.0
-        w = float(crb["width_90"][i])
-        rows.append({"case": st["case"], "trial": trial, "data": kind, "noise_mm": noise, "param": name,
-                     "truth": tv, "estimate": s["estimate"], "q05": s["interval_90"][0], "q95": s["interval_90"][1],
-                     "width_90": s["width_90"], "error": s["estimate"] - tv,
-                     "covered": int(s["interval_90"][0] <= tv <= s["interval_90"][1]), "crb_width_90": w,
-                     "crb_width_90_conditional": cond,
-                     "width_over_crb": s["width_90"] / w if w > 0 and math.isfinite(w) else float("nan"),
-                     "identifiable": int(s["identifiable"]), "emulator_loo_rmse_mm": pos["emulators"][0].loo_rmse,
-                     "posterior_wall_s": wall, "stage1_estimate": a["estimate"], "stage1_q05": a["interval_90"][0],
-                     "stage1_q95": a["interval_90"][1], "stage1_width_90": a["width_90"],
-                     "stage1_covered": int(a["interval_90"][0] <= tv <= a["interval_90"][1]),
-                     "stage1_crb_factor_pca": f1[i][0], "stage1_crb_factor_emulator": f1[i][1],
-                     "crb_factor_pca": f2[i][0], "crb_factor_emulator": f2[i][1],
-                     "box_lo": float(s1["box"][0][i]), "box_hi": float(s1["box"][1][i]), "box_edge_mass": edge[i],
-                     "local_design_runs": int(len(pos["design_index"])), "stage1_posterior_wall_s": s1["wall"]})
+        row.update({"stage1_estimate": a["estimate"], "stage1_q05": a["interval_90"][0],
+                    "stage1_q95": a["interval_90"][1], "stage1_width_90": a["width_90"],
+                    "stage1_covered": int(a["interval_90"][0] <= tv <= a["interval_90"][1]),
+                    "stage1_crb_factor_pca": f1[i][0], "stage1_crb_factor_emulator": f1[i][1],
+                    "crb_factor_pca": f2[i][0], "crb_factor_emulator": f2[i][1],
+                    "box_lo": float(s1["box"][0][i]), "box_hi": float(s1["box"][1][i]), "box_edge_mass": edge[i],
+                    "local_design_runs": int(len(pos["design_index"])), "stage1_posterior_wall_s": s1["wall"]})
     return rows
 
 
@@ -236,20 +226,25 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
             raise ValueError(f"calibrate.twins.data: unknown data kind {k!r}; expected points10, points40, map")
     noises = [float(v) for v in tw.get("noise_mm", [0.0, 1.0, 3.0])]
     n_trials = int(tw.get("n_trials", 20))
+    first = int(tw.get("first_trial") or 0)  # run trials first..n_trials-1 only (more trials in a second sweep)
+    if not 0 <= first < n_trials:
+        raise ValueError(f"calibrate.twins.first_trial={first} must be in [0, n_trials={n_trials})")
     lo, hi = spec.lo_hi()
-    truths = draw_truths(spec, tw)
+    truths = draw_truths(spec, tw)  # all n_trials (the seeded draws of trial t do not depend on first_trial)
+    sel = list(range(first, n_trials))
     design = design_points(spec.bounds, spec.params, spec.n_design, spec.design, spec.seed)
     step = np.full(len(spec.params), spec.fd_step_deg)
     sequential = spec.refine is not False  # the presets set it: calibration_twins false, ..._sequential true
     # one stage: the bound at the truth (its +-fd_step neighbours solved here); two stages: at the first estimate,
     # from the second stage's own solves (what a calibration reports)
-    fd = [] if sequential else [post.fd_points(t, step, lo, hi) for t in truths]
-    thetas = list(design) + list(truths) + [p for f in fd for p in f]
+    fd = [] if sequential else [post.fd_points(truths[t], step, lo, hi) for t in sel]
+    thetas = list(design) + [truths[t] for t in sel] + [p for f in fd for p in f]
     t_solve = time.perf_counter()
     runs = solve_batch(case, ref, _theta_dicts(spec, thetas), spec.workers)
     wall_solve = time.perf_counter() - t_solve
-    nd, nt = len(design), len(truths)
-    d_runs, t_runs, f_runs = runs[:nd], runs[nd:nd + nt], runs[nd + nt:]
+    nd, nt = len(design), len(sel)
+    d_runs, f_runs = runs[:nd], runs[nd + nt:]
+    t_runs = dict(zip(sel, runs[nd:nd + nt]))  # trial -> its truth's run
     blocks = {}
     if "points10" in kinds:
         pts = np.array(scene.observation_points)
@@ -258,22 +253,22 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
         common = np.all(np.stack([r.h > scene.wet_threshold for r in d_runs]), axis=0)
         pts = farthest_points(common, x, y, 40, (scene.x_c, scene.y_c))
         blocks["points40"] = points_block(pts[:, 0], pts[:, 1], np.zeros(len(pts)), 1.0, x, y, name="points40")
-        write_text(Path(out_dir) / "points40.csv", "x,y\n" + "".join(f"{a!r},{b!r}\n" for a, b in pts))
+        write_text(Path(out_dir) / "points40.csv", "x,y\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in pts))
     if "map" in kinds:
         blocks["map"] = map_block(np.zeros_like(d_runs[0].h), 1.0, name="map")
     t_fit = time.perf_counter()
     ems = {k: fit_block_emulator(blocks[k], design, d_runs, spec) for k in kinds}
     wall_fit = time.perf_counter() - t_fit
-    jac = {k: [] for k in kinds}
+    jac = {k: {} for k in kinds}  # data kind -> trial -> sensitivities at the truth
     m2 = 2 * len(spec.params)
-    for i in range(nt if not sequential else 0):
+    for i, t in enumerate(sel if not sequential else []):
         fr = f_runs[i * m2:(i + 1) * m2]
         for k in kinds:
-            jac[k].append(post.jacobian_from_points([blocks[k].extract(r) / blocks[k].scale for r in fr], fd[i]))
+            jac[k][t] = post.jacobian_from_points([blocks[k].extract(r) / blocks[k].scale for r in fr], fd[i])
     _STATE.clear()
     _STATE.update(spec=spec, blocks=blocks, emulators=ems, truth_runs=t_runs, jacobians=jac, truths=truths,
                   case=case.get("name"), kinds=kinds, design=np.asarray(design), design_runs=d_runs)
-    tasks = [(t, k, nz) for t in range(nt) for k in kinds for nz in noises]
+    tasks = [(t, k, nz) for t in sel for k in kinds for nz in noises]
     t_post = time.perf_counter()
     n_solved = len(runs)
     wall_solve2 = 0.0
@@ -313,7 +308,7 @@ def run_twins(cfg: Any, out_dir: Path) -> dict:
                               "param_scale_loo": e.param_scale,
                               "loo_param_z2": None if e.loo_param_z2 is None else e.loo_param_z2.tolist()}
                           for k, e in ems.items()},
-            "truths": truths.tolist(), "noise_mm": noises, "data": kinds,
+            "first_trial": first, "truths": truths[sel].tolist(), "noise_mm": noises, "data": kinds,
             "mcmc": {"walkers": spec.n_walkers, "steps": spec.n_steps, "burn": spec.n_burn}}
     write_text(out_dir / f"{stem}_{case.get('name')}.json", json.dumps(meta, indent=2) + "\n")
     from .report import twin_summary
