@@ -257,6 +257,24 @@ def test_twin_summary_coverage_and_binomial_interval(tmp_path):
     assert (tmp_path / "twins_summary.csv").is_file()
 
 
+def test_chance_of_meeting_the_coverage_bar_and_merged_sweeps():
+    from avalanche_pinn.calibration.report import chance_line, coverage_line, in_bar_probability, merge_twin_metas
+    from scipy.stats import binom
+
+    # a calibrated 90 % interval over 20 trials covers 16-19 of them with probability sum_k pmf(k; 20, 0.9)
+    assert in_bar_probability(20) == pytest.approx(sum(binom.pmf(k, 20, 0.9) for k in range(16, 20)))
+    assert in_bar_probability(20) == pytest.approx(0.8352, abs=1e-4)
+    summ = [{"case": "c4", "data": "map", "noise_mm": 0.0, "param": p, "trials": 20, "coverage": c}
+            for p, c in (("delta_deg", 0.9), ("phi_deg", 1.0))]
+    assert coverage_line(summ).startswith("Coverage inside 80-97 %: 1 of 2 settings; outside: c4 map 0 mm phi_deg")
+    assert "about 0.3 of 2 settings" in chance_line(summ)
+    a = {"case": "c4", "trials": 20, "first_trial": 0, "solver_runs": 164, "wall_time_s": 10.0, "truths": [[1, 2]]}
+    b = {"case": "c4", "trials": 20, "first_trial": 20, "solver_runs": 100, "wall_time_s": 5.0, "truths": [[3, 4]]}
+    m = merge_twin_metas([b, a])
+    assert m["trials"] == 40 and m["solver_runs"] == 264 and m["wall_time_s"] == 15.0
+    assert m["truths"] == [[1, 2], [3, 4]] and len(m["parts"]) == 2
+
+
 def test_paper_areas_file_matches_the_paper_table():
     from avalanche_pinn.calibration.titan2d import titan2d_areas
 

@@ -103,6 +103,17 @@ def chance_line(summ: list) -> str:
             f"(binomial), so about {expected:.1f} of {len(summ)} settings would miss the bar even then.")
 
 
+def coverage_line(summ: list) -> str:
+    """How many settings cover inside 80-97 %, and which miss (case, data, noise, angle: coverage)."""
+    ok = [s for s in summ if 0.80 <= s["coverage"] <= 0.97]
+    miss = [s for s in summ if not 0.80 <= s["coverage"] <= 0.97]
+    text = f"Coverage inside 80-97 %: {len(ok)} of {len(summ)} settings"
+    if miss:
+        text += "; outside: " + ", ".join(f"{s['case']} {s['data']} {s['noise_mm']:g} mm {s['param']} "
+                                          f"{100 * s['coverage']:.0f} % ({s['trials']} trials)" for s in miss)
+    return text + "."
+
+
 def _scale_note(v: dict) -> str:
     s = v.get("param_scale_loo")
     return f", variance x {s:.2f} from the angles' LOO" if s is not None else ""
@@ -134,11 +145,28 @@ def _case_files(sweep_dir: Path, stem: str) -> list:
     return sorted(p for p in Path(sweep_dir).rglob(f"{stem}_*.csv") if pat.match(p.name))
 
 
+def merge_twin_metas(metas: list) -> dict:
+    """One twins_<case>.json from several sweeps of the same case (e.g. trials 0-19, then 20-39 with
+    calibrate.twins.first_trial): counts and wall times summed, truths concatenated in trial order, the design and
+    emulators (the same in every sweep: same design) from the first; the originals under `parts`."""
+    metas = sorted(metas, key=lambda m: int(m.get("first_trial", 0)))
+    out = dict(metas[0])
+    for k in ("trials", "solver_runs", "solver_runs_from_cache", "wall_time_s", "solve_wall_s", "emulator_fit_s",
+              "posterior_wall_s"):
+        if all(k in m for m in metas):
+            out[k] = sum(m[k] for m in metas)
+    out["truths"] = [t for m in metas for t in m.get("truths", [])]
+    out["first_trial"] = int(metas[0].get("first_trial", 0))
+    out["parts"] = metas
+    return out
+
+
 def collect_twins(sweep_dir: Path, out_dir: Path) -> list:
     """Merge the twins_<case>.csv (one stage) and twins_seq_<case>.csv (two stages) files found under sweep_dir into
     out_dir/twins.csv and out_dir/twins_sequential.csv: a case's rows are replaced, other cases' kept (a sweep of C2
     alone leaves C4's rows as they were). Each job's twins[_seq]_<case>.json comes along; the summaries are
     rewritten."""
+    import json
     import shutil
 
     from ..io import write_text
@@ -150,7 +178,7 @@ def collect_twins(sweep_dir: Path, out_dir: Path) -> list:
         if not files:
             continue
         header = files[0].read_text().splitlines()[0]
-        new_rows, cases = [], set()
+        new_rows, cases, metas = [], set(), {}
         for f in files:
             lines = f.read_text().splitlines()
             if lines[0] != header:
@@ -159,8 +187,14 @@ def collect_twins(sweep_dir: Path, out_dir: Path) -> list:
             cases.add(f.stem[len(stem) + 1:])
             meta = f.with_suffix(".json")
             if meta.is_file():
-                out_dir.mkdir(parents=True, exist_ok=True)
-                shutil.copyfile(meta, out_dir / meta.name)
+                metas.setdefault(meta.name, []).append(meta)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        for name, paths in metas.items():
+            if len(paths) == 1:
+                shutil.copyfile(paths[0], out_dir / name)
+            else:
+                write_text(out_dir / name, json.dumps(merge_twin_metas([json.loads(p.read_text()) for p in paths]),
+                                                      indent=2) + "\n")
         kept = []
         old = out_dir / table
         if old.is_file():
@@ -225,14 +259,19 @@ def write_report(d: Path) -> Path:
         parts.append(_md_table(summ, cols, {"noise_mm": "{:g}", "coverage": "{:.2f}", "within_bar": "{:.2f}",
                                             "coverage_ci_lo": "{:.2f}", "coverage_ci_hi": "{:.2f}",
                                             "identifiable_share": "{:.2f}"}))
-        ok = [s for s in summ if 0.80 <= s["coverage"] <= 0.97]
-        parts.append(f"\nCoverage inside 80-97 %: {len(ok)} of {len(summ)} settings.\n")
+        parts.append("\n" + coverage_line(summ) + "\n")
         parts.append(chance_line(summ) + "\n")
+        rows = _read_csv(tw)
+        if any(int(r["trial"]) >= 20 for r in rows):  # more trials than the bar's 20: the first 20 alone too
+            first = twin_summary([r for r in rows if int(r["trial"]) < 20])
+            parts.append("Trials 0-19 alone (the bar's 20 trials): " + coverage_line(first) + " "
+                         + chance_line(first) + "\n")
         for f in sorted(p for p in d.glob("twins_*.json") if not p.name.startswith("twins_seq_")):
             mm = json.loads(f.read_text())
             parts.append(f"- {mm['case']}: {mm['solver_runs']} solver runs ({mm['design_runs']} design), "
                          f"{mm['wall_time_s']:.0f} s wall in all ({mm['solve_wall_s']:.0f} s solving, "
-                         f"{mm['posterior_wall_s']:.0f} s of posteriors) on {mm['workers']} workers; emulator "
+                         f"{mm['posterior_wall_s']:.0f} s of posteriors) on {mm['workers']} "
+                         f"worker{'s' if mm['workers'] != 1 else ''}; emulator "
                          f"leave-one-out RMS: " + ", ".join(f"{k} {v['loo_rmse_mm']:.3g} mm ({v['components']} "
                                                              f"components{_scale_note(v)})"
                                                              for k, v in mm["emulators"].items())
