@@ -123,15 +123,20 @@ def convergence_figure(frame: pd.DataFrame):
                     if not len(values):
                         continue
                     mean, low, high = mean_interval(values) if len(values) > 1 else (values[0],) * 3
+                    low = low if low > 0 or metric != "holdout_loss" else mean * 1e-2  # a log axis
                     budgets.append(epochs), means.append(scale * mean), lows.append(scale * low)
                     highs.append(scale * high)
                 line, = ax.plot(budgets, means, "o-", label=f"{label} ({len(group.seed.unique())} seeds)")
                 ax.fill_between(budgets, lows, highs, color=line.get_color(), alpha=0.2)
             ax.set_xscale("log", base=2)
+            budgets_all = sorted(part.epochs.unique())
+            ax.set_xticks(budgets_all, [str(b) for b in budgets_all])
+            ax.minorticks_off()
             ax.set_xlabel("Adam steps (the budget)")
             ax.set_title(f"{case}: {title}", fontsize=9)
             if metric == "speed_at_ref_rest_m_s":
-                ax.axhline(0.01, color="k", lw=0.8, ls="--")
+                ax.axhline(0.01, color="k", lw=0.8, ls="--")  # the bar
+            if metric in ("speed_at_ref_rest_m_s", "holdout_loss"):
                 ax.set_yscale("log")
         axes[row][0].legend(fontsize=7)
     fig.tight_layout()
