@@ -137,31 +137,3 @@ def test_residual_resampling_concentrates_where_the_residual_is_large():
     dm.residual_pool, dm.residual_fn = 4, lambda c: torch.full((len(c),), float("nan"))
     dm.resample()
     assert torch.isfinite(dm.points.collocation).all()
-
-
-@pytest.mark.parametrize("distribution", ["uniform", "log", "mixed"])
-def test_time_marching_windows_grow_to_the_whole_window(distribution):
-    """The horizon schedule: K windows over the first share of the Adam steps, equal spans of the distribution's own
-    time coordinate, the last one the whole window; then no horizon."""
-    from avalanche_pinn.models.callbacks import TimeMarching
-
-    t_max, t_c = 0.95, 0.01
-    march = TimeMarching(adam_steps=800, stages=4, share=0.5, t_max=t_max, time_distribution=distribution,
-                         log_time_scale=t_c)
-    ends = [march.horizon(s) for s in (0, 99, 100, 199, 200, 299, 300, 399)]
-    assert ends[0::2] == ends[1::2]  # constant within a window
-    assert march.horizon(400) is None and march.horizon(799) is None
-    assert ends[-1] == pytest.approx(t_max)
-    coordinate = (lambda t: math.log1p(t / t_c)) if distribution == "log" else (lambda t: t)
-    spans = [coordinate(t) for t in ends[0::2]]
-    assert spans == pytest.approx([coordinate(t_max) * k / 4 for k in (1, 2, 3, 4)])
-
-
-def test_a_time_horizon_bounds_the_training_times_but_not_the_holdout():
-    scene, dm = make(time_distribution="log", log_time_scale=0.05)
-    dm.march_to(0.1 * scene.t_max)
-    assert dm.points.collocation[:, 1].max() <= 0.1 * scene.t_max
-    assert dm.points.bc[:, 1].max() <= 0.1 * scene.t_max
-    held = dm.sample_holdout(7)
-    assert held.collocation[:, 1].max() > 0.5 * scene.t_max  # the whole window
-    assert dm.time_horizon == 0.1 * scene.t_max

@@ -304,20 +304,12 @@ def test_label_collocation_needs_the_lagrangian_frame():
 def test_tiny_lagrangian_run_conserves_volume_and_writes_every_output(tmp_path):
     from avalanche_pinn.pipeline import train
 
-    # with time-marching (data.time_march_stages): two windows over the first half of the six steps
     cfg = compose(["experiment=lagrangian", "trainer.epochs=6", "data.n_collocation=128", "model.width=8",
                    "model.depth=2", "trainer.val_every=3", "trainer.ckpt_every=3", "trainer.log_every=2",
                    "trainer.progress_bar=false", "reference.dx=0.02", "reference.n_snapshots=5",
-                   "reference.progress=false", "data.time_march_stages=2"])
+                   "reference.progress=false"])
     metrics = train(cfg, tmp_path)
     assert metrics["status"] == "ok" and metrics["epochs"] == 6
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    events = EventAccumulator(str(tmp_path / "tb")).Reload()
-    horizons = {e.step: e.value for e in events.Scalars("train/time_horizon_s")}
-    t_c, t_max = cfg.data.log_time_scale, cfg.case.t_max
-    assert horizons[0] == pytest.approx(t_c * math.expm1(0.5 * math.log1p(t_max / t_c)), rel=1e-6)
-    assert max(horizons) <= 3 and horizons[max(horizons)] == pytest.approx(t_max, rel=1e-6)
     # issue 31's yardstick (studies/pinn2d) recomputes the run's metrics from its fields and the reference
     from avalanche_pinn.studies.pinn2d import score_run as yardstick
 

@@ -139,11 +139,6 @@ class DataConfig:
     residual_pool: int = 0
     residual_k: float = 1.0
     residual_c: float = 1.0
-    # time-marching: the points' times grow from [0, T_1] to [0, t_max] in this many windows (equal spans of the time
-    # distribution's own coordinate) over the first time_march_share of the Adam steps, each window starting from
-    # the last one's weights; 0: off
-    time_march_stages: int = 0
-    time_march_share: float = 0.5
 
     def __post_init__(self):
         _number("data", "volume_times", self.volume_times, int)
@@ -154,10 +149,6 @@ class DataConfig:
             _number("data", k, getattr(self, k))
             _require(getattr(self, k) >= 0, f"data.{k}={getattr(self, k)} must be >= 0")
         _require(self.residual_k > 0 or self.residual_c > 0, "data.residual_k and data.residual_c cannot both be 0")
-        _number("data", "time_march_stages", self.time_march_stages, int)
-        _require(self.time_march_stages >= 0, f"data.time_march_stages={self.time_march_stages} must be >= 0 (0: off)")
-        _number("data", "time_march_share", self.time_march_share)
-        _require(0 < self.time_march_share <= 1, f"data.time_march_share={self.time_march_share} must be in (0, 1]")
         _require(self.collocation_region in ("domain", "envelope", "kinematic", "labels"),
                  f"data.collocation_region={self.collocation_region!r}: expected domain|envelope|kinematic|labels")
         for k in ("envelope_fraction", "ic_focus_fraction"):

@@ -37,7 +37,6 @@ from .evaluation import evaluate2d, figures2d
 from .evaluation.evaluate1d import Evaluator1D, Grid1D, error_metrics, predict_fields
 from .evaluation.evaluate2d import Evaluator2D
 from .reference.api import load_or_compute
-from .models.callbacks import TimeMarching
 from .models.formulations import build_formulation
 from .models.pinn_module import NonFiniteLossError, PINNModule
 from .provenance import provenance
@@ -402,9 +401,6 @@ def _train_locked(cfg: DictConfig, run_dir: Path, scene, ckpt_dir: Path, ckpt_pa
     logger = TensorBoardLogger(save_dir=str(run_dir), name="tb", version="", default_hp_metric=False)
     # Ctrl-C (or any exception) mid-training still leaves a resumable last.ckpt
     callbacks = [checkpoint, SaveOnInterrupt(ckpt_dir / "last.ckpt")]
-    if int(cfg.data.time_march_stages):
-        callbacks.append(TimeMarching(adam_steps, int(cfg.data.time_march_stages), float(cfg.data.time_march_share),
-                                      scene.t_max, str(cfg.data.time_distribution), float(cfg.data.log_time_scale)))
     if cfg.trainer.progress_bar:
         callbacks.append(StepProgressBar(adam_steps, total_steps, int(cfg.trainer.log_every),
                                          "rmse_h_mean" if scene.dimension == 1 else "iou_mean"))

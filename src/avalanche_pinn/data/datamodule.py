@@ -82,13 +82,6 @@ class PointsDataModule(L.LightningDataModule):
         # model.frame=lagrangian: collocation over the initial mass's labels (a scenes.geometry.LabelRegion), not the
         # domain
         self.labels = None
-        # time-marching (models/callbacks.TimeMarching): the points' times lie in [0, time_horizon]; None: [0, t_max]
-        self.time_horizon: float | None = None
-
-    @property
-    def horizon(self) -> float:
-        """The latest time the training points are drawn at."""
-        return self.scene.t_max if self.time_horizon is None else float(self.time_horizon)
 
     # -- sampling -------------------------------------------------------------------------------------------
     def _uniform(self, n: int, lo: float, hi: float) -> torch.Tensor:
@@ -96,12 +89,12 @@ class PointsDataModule(L.LightningDataModule):
 
     def _times(self, n: int) -> torch.Tensor:
         if self.time_distribution == "uniform":
-            return self._uniform(n, 0.0, self.horizon)
+            return self._uniform(n, 0.0, self.scene.t_max)
         if self.time_distribution in ("mixed", "log_mixed"):
             # half uniform, half early-heavy (Beta or log): the early transient and the late deposit both get points
             n_uniform = n // 2
             early = self._beta_times if self.time_distribution == "mixed" else self._log_times
-            mixed = torch.cat([self._uniform(n_uniform, 0.0, self.horizon), early(n - n_uniform)])
+            mixed = torch.cat([self._uniform(n_uniform, 0.0, self.scene.t_max), early(n - n_uniform)])
             return mixed[torch.randperm(n, generator=self.generator, device=self.device)]
         if self.time_distribution == "log":
             return self._log_times(n)
@@ -111,14 +104,14 @@ class PointsDataModule(L.LightningDataModule):
         # uniform in log(1 + t / t_c): as many points in [0, t_c] as in each later factor-of-e span (the model's
         # time_warp with the same t_c sees them uniformly)
         t_c = self.log_time_scale
-        return t_c * torch.expm1(self._uniform(n, 0.0, 1.0) * math.log1p(self.horizon / t_c))
+        return t_c * torch.expm1(self._uniform(n, 0.0, 1.0) * math.log1p(self.scene.t_max / t_c))
 
     def _beta_times(self, n: int) -> torch.Tensor:
         # Beta(a, b) by the ratio of Gammas, drawn from this module's generator (torch's Beta takes none).
         a, b = self.beta
         u = self._gamma(n, a)
         v = self._gamma(n, b)
-        return self.horizon * u / (u + v)
+        return self.scene.t_max * u / (u + v)
 
     def _gamma(self, n: int, shape: float) -> torch.Tensor:
         # Marsaglia-Tsang needs shape >= 1; Gamma(k) for k < 1 via Gamma(k+1) * U^(1/k).
@@ -180,7 +173,7 @@ class PointsDataModule(L.LightningDataModule):
         # the collocation's early-weighted Beta(1, 3) would rarely sample
         n = self.volume_times
         slices = torch.arange(n, device=self.device) + torch.rand(n, generator=self.generator, device=self.device)
-        times = slices * (self.horizon / n)
+        times = slices * (sc.t_max / n)
         grid = torch.stack([xx.ravel(), yy.ravel()], dim=1)
         return torch.cat([grid.expand(self.volume_times, -1, -1),
                           times[:, None, None].expand(-1, grid.shape[0], 1)], dim=2)
@@ -211,9 +204,6 @@ class PointsDataModule(L.LightningDataModule):
         x = torch.where(~on_y_edge, torch.where(low, sc.x_min, sc.x_max).to(torch.float32), x)
         return [x, y]
 
-    def _boundary_points(self) -> torch.Tensor:
-        return torch.stack([*self._boundary(self.n_bc), self._uniform(self.n_bc, 0.0, self.horizon)], dim=1)
-
     def _sample_all(self) -> PointSets:
         collocation = self.sample_collocation()
         ic = ic_h = bc = None
@@ -222,7 +212,7 @@ class PointsDataModule(L.LightningDataModule):
             ic = torch.stack([*space, torch.zeros_like(space[0])], dim=1)
             ic_h = self.scene.initial_depth(*space).to(torch.float32)
         if self.n_bc:
-            bc = self._boundary_points()
+            bc = torch.stack([*self._boundary(self.n_bc), self._uniform(self.n_bc, 0.0, self.scene.t_max)], dim=1)
         data = data_h = None
         if self.observations is not None:
             data = torch.as_tensor(self.observations[:, :-1], dtype=torch.float32, device=self.device)
@@ -232,10 +222,8 @@ class PointsDataModule(L.LightningDataModule):
     def sample_holdout(self, seed: int, device: torch.device | str | None = None) -> PointSets:
         """A full point set drawn as in training but from its own CPU generator seeded with `seed` (so the same points
         on every device), moved to `device` (default: the training device). The training generator, and so the
-        training run's point sequence, is left untouched. Its times span the whole window, whatever the time-marching
-        horizon."""
-        saved = (self.generator, self.device, self.envelope, self.time_horizon)
-        self.time_horizon = None
+        training run's point sequence, is left untouched."""
+        saved = (self.generator, self.device, self.envelope)
         self.generator = torch.Generator(device="cpu")
         self.generator.manual_seed(seed)
         self.device = torch.device("cpu")
@@ -244,7 +232,7 @@ class PointsDataModule(L.LightningDataModule):
         try:
             points = self._sample_all()
         finally:
-            self.generator, self.device, self.envelope, self.time_horizon = saved
+            self.generator, self.device, self.envelope = saved
         target = torch.device(device) if device is not None else self.device
         return PointSets(*(None if p is None else p.to(target) for p in vars(points).values()))
 
@@ -290,14 +278,6 @@ class PointsDataModule(L.LightningDataModule):
         if self.points.volume is not None:
             self.points.volume = self.sample_volume_points()
         self.resample_count += 1
-
-    def march_to(self, horizon: float | None) -> None:
-        """Time-marching: training times in [0, horizon] from now on (None: the whole window); new collocation,
-        volume and boundary points there."""
-        self.time_horizon = horizon
-        if self.points.bc is not None:
-            self.points.bc = self._boundary_points()
-        self.resample()
 
     def sample_by_residual(self, chunk: int = 16384) -> torch.Tensor:
         """n_collocation points out of residual_pool * n_collocation candidates, with probability proportional to
