@@ -190,7 +190,7 @@ class Scene2D:
         for label, times in (("profile_times_s", self.profile_times), ("contour_times_s", self.contour_times)):
             for t in times:
                 if not (math.isfinite(t) and 0.0 <= t <= self.t_max + 1e-12):
-                    raise ValueError(f"case.{label} contains {t}, outside the window [0, {self.t_max}]")
+                    raise ValueError(f"case.{label} contains {t}, outside the window [0, case.t_max = {self.t_max}]")
 
     def params(self) -> dict:
         """The scene's defining parameters as a plain dict (for a content hash and for reports)."""
