@@ -81,6 +81,14 @@ def test_the_progress_bar_counts_steps_and_names_the_stage():
     bar.on_train_batch_end(trainer, module, None, None, 0)
     assert bar.bar.desc.rstrip(": ") == "L-BFGS"
     bar.on_train_end(trainer, module)
+    # an Adam-only run names Adam to its last step
+    adam_only = StepProgressBar(adam_steps=10, total_steps=10, refresh_every=5, metric="rmse_h_mean")
+    trainer.global_step = 0
+    adam_only.on_train_start(trainer, module)
+    trainer.global_step = 10
+    adam_only.on_train_batch_end(trainer, module, None, None, 0)
+    assert adam_only.bar.desc.rstrip(": ") == "Adam"
+    adam_only.on_train_end(trainer, module)
 
 
 def test_the_sweep_sensitivity_plots_the_wet_velocity_error():

@@ -106,7 +106,8 @@ class StepProgressBar(ProgressBar):
         self._enabled = True
 
     def _stage(self, step: int) -> str:
-        return "Adam" if step < self.adam_steps else "L-BFGS"
+        """The stage of the steps from `step` on (the last one's, once an Adam-only run is done)."""
+        return "Adam" if step < self.adam_steps or self.total_steps == self.adam_steps else "L-BFGS"
 
     def on_train_start(self, trainer, pl_module) -> None:
         if not self._enabled or not trainer.is_global_zero:
