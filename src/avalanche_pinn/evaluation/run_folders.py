@@ -29,6 +29,14 @@ def job_dirs(sweep_dir: Path) -> list[Path]:
     return sorted(found, key=_job_sort_key)
 
 
+def run_overrides(run_dir: Path) -> list[str]:
+    """The command-line overrides a run was made with (its .hydra/overrides.yaml; empty when it has none)."""
+    from omegaconf import OmegaConf
+
+    path = Path(run_dir) / ".hydra" / "overrides.yaml"
+    return [str(x) for x in OmegaConf.to_container(OmegaConf.load(path))] if path.is_file() else []
+
+
 def is_run_dir(path: Path) -> bool:
     """A single run's folder (train.py's, or an ensemble's): its own metrics.json, fields.npz or Hydra record."""
     path = Path(path)

@@ -457,6 +457,7 @@ def score_runs(case: str, run_dirs: Sequence[Path], label: str) -> pd.DataFrame:
     """One row per finished train.py run of `case`: its metrics.json scalars (SCORED_METRICS) and its distance from
     the reference as the fixed-point test measures it (distance_to_reference, with the run's own friction law):
     the speed where the reference is at rest, the relative depth L1, the residual at rest."""
+    from ..evaluation.run_folders import run_overrides
     from ..pipeline import load_run
 
     _, ref = dense_reference(case)
@@ -464,10 +465,8 @@ def score_runs(case: str, run_dirs: Sequence[Path], label: str) -> pd.DataFrame:
     for run_dir in run_dirs:
         run_cfg, module, _ = load_run(run_dir)
         metrics = json.loads((Path(run_dir) / "metrics.json").read_text())
-        overrides = (Path(run_dir) / ".hydra" / "overrides.yaml")
         row = {"label": label, "run_dir": str(run_dir), "seed": int(run_cfg.seed),
-               "overrides": " ".join(l[2:].strip() for l in overrides.read_text().splitlines() if l.startswith("- "))
-               if overrides.is_file() else "",
+               "overrides": " ".join(run_overrides(run_dir)),
                **{k: metrics.get(k, float("nan")) for k in SCORED_METRICS}}
         distance = distance_to_reference(module.net.eval(), ref, module.scene, module.constants)
         row.update({f"fp_{k}": v for k, v in distance.items()})

@@ -44,6 +44,7 @@ def score_run(run_dir: Path, label: str) -> dict | None:
     from omegaconf import OmegaConf
 
     from ..evaluation.evaluate2d import compare
+    from ..evaluation.run_folders import run_overrides
     from ..reference.api import load_or_compute
     from ..scenes import build_scene
 
@@ -58,12 +59,10 @@ def score_run(run_dir: Path, label: str) -> dict | None:
     with np.load(run_dir / "fields.npz") as fields:
         pred = {k: fields[k] for k in ("h", "u", "v")}
     scalars, _ = compare(pred, reference, scene)
-    overrides = run_dir / ".hydra" / "overrides.yaml"
     info = run_dir / "run_info.json"
     row = {"label": label, "case": scene.name, "seed": int(cfg.seed), "epochs": int(cfg.trainer.epochs),
            **{k: scalars.get(k, np.nan) for k in SCORED}, **{k: metrics.get(k, np.nan) for k in OWN},
-           "overrides": " ".join(line[2:].strip() for line in overrides.read_text().splitlines()
-                                 if line.startswith("- ")) if overrides.is_file() else "",
+           "overrides": " ".join(run_overrides(run_dir)),
            "commit": json.loads(info.read_text()).get("git_commit", "") if info.is_file() else "",
            "run_dir": str(run_dir)}
     return row
@@ -123,8 +122,11 @@ def convergence_figure(frame: pd.DataFrame):
                     if not len(values):
                         continue
                     mean, low, high = mean_interval(values) if len(values) > 1 else (values[0],) * 3
-                    low = low if low > 0 or metric != "holdout_loss" else mean * 1e-2  # a log axis
-                    budgets.append(epochs), means.append(scale * mean), lows.append(scale * low)
+                    if metric == "holdout_loss" and low <= 0:  # a t-interval below 0 on a log axis
+                        low = 1e-2 * mean
+                    budgets.append(epochs)
+                    means.append(scale * mean)
+                    lows.append(scale * low)
                     highs.append(scale * high)
                 line, = ax.plot(budgets, means, "o-", label=f"{label} ({len(group.seed.unique())} seeds)")
                 ax.fill_between(budgets, lows, highs, color=line.get_color(), alpha=0.2)
