@@ -33,3 +33,18 @@ def test_refusals_name_what_is_missing(tmp_path, capsys):
     assert "no run folders" in capsys.readouterr().err
     assert pinn2d.main(["figure", "--csv", str(tmp_path / "r.csv"), "--out", str(tmp_path / "c.png")]) == 2
     assert not (tmp_path / "r.csv").exists() and not (tmp_path / "c.png").exists()
+
+
+def test_a_1d_run_is_refused_in_one_line_and_nothing_is_written(tmp_path, capsys):
+    import json
+
+    from omegaconf import OmegaConf
+
+    run = tmp_path / "run"
+    (run / ".hydra").mkdir(parents=True)
+    (run / "metrics.json").write_text(json.dumps({"status": "ok"}))
+    OmegaConf.save(OmegaConf.create({"case": {"kind": "sh1d"}}), run / ".hydra" / "config.yaml")
+    assert pinn2d.main(["score", str(run), "--label", "x", "--csv", str(tmp_path / "r.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "case.kind='sh1d'" in err and err.count("\n") == 1
+    assert not (tmp_path / "r.csv").exists()

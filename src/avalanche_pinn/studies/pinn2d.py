@@ -47,14 +47,16 @@ def score_run(run_dir: Path, label: str) -> dict | None:
     from ..evaluation.run_folders import run_overrides
     from ..reference.api import load_or_compute
     from ..scenes import build_scene
+    from ..scenes.scene2d import KINDS_2D
 
     metrics = json.loads((run_dir / "metrics.json").read_text())
     if metrics.get("status") != "ok":
         return None
     cfg = OmegaConf.load(run_dir / ".hydra" / "config.yaml")
+    kind = OmegaConf.select(cfg, "case.kind", default=None)
+    if kind not in KINDS_2D:
+        raise ValueError(f"{run_dir}: case.kind={kind!r}; this yardstick is for 2D scenes ({', '.join(KINDS_2D)})")
     scene = build_scene(cfg.case)
-    if scene.dimension != 2:
-        raise ValueError(f"{run_dir}: a {scene.dimension}D run; this yardstick is for 2D scenes")
     reference = load_or_compute(scene, cfg.reference)
     with np.load(run_dir / "fields.npz") as fields:
         pred = {k: fields[k] for k in ("h", "u", "v")}
@@ -164,7 +166,11 @@ def main(argv: list[str] | None = None) -> int:
         if not run_dirs(args.paths):
             print(f"error: no run folders under {', '.join(map(str, args.paths))}", file=sys.stderr)
             return 2
-        frame = score(args.paths, args.label, args.csv)
+        try:
+            frame = score(args.paths, args.label, args.csv)
+        except ValueError as error:  # a 1D run among them: nothing written
+            print(f"error: {error}", file=sys.stderr)
+            return 2
         print(f"{len(frame)} rows in {args.csv}")
         return 0
     if not args.csv.is_file():
