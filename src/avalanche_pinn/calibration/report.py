@@ -84,6 +84,30 @@ def twin_summary(rows: Iterable[dict]) -> list:
     return out
 
 
+ENGINE_SUMMARY = ("engine", "param", "trials", "abs_error_median", "error_mean", "covered", "coverage",
+                  "coverage_ci_lo", "coverage_ci_hi", "width_median", "identifiable_share", "wall_s_median")
+
+
+def engine_summary(rows: Iterable[dict]) -> list:
+    """One row per (engine, parameter) of pinn_twins' rows: |error| median, mean error (a bias shows here), covered
+    count and coverage with its exact 95 % interval, median width, the share flagged identifiable, median wall."""
+    groups: dict = {}
+    for r in rows:
+        groups.setdefault((str(r["engine"]), str(r["param"])), []).append(r)
+    out = []
+    for (engine, param), g in sorted(groups.items()):
+        err = np.array([_f(r["error"]) for r in g])
+        k, n = sum(int(_f(r["covered"])) for r in g), len(g)
+        lo, hi = clopper_pearson(k, n)
+        out.append({"engine": engine, "param": param, "trials": n, "abs_error_median": float(np.median(np.abs(err))),
+                    "error_mean": float(np.mean(err)), "covered": f"{k}/{n}", "coverage": k / n,
+                    "coverage_ci_lo": lo, "coverage_ci_hi": hi,
+                    "width_median": float(np.median([_f(r["width_90"]) for r in g])),
+                    "identifiable_share": float(np.mean([int(_f(r["identifiable"])) for r in g])),
+                    "wall_s_median": float(np.median([_f(r["wall_s"]) for r in g]))})
+    return out
+
+
 def in_bar_probability(n: int, p: float = 0.9, lo: float = 0.80, hi: float = 0.97) -> float:
     """Probability that k ~ Binomial(n, p) covered trials give a coverage k / n inside [lo, hi]: how often a
     perfectly calibrated 90 % interval meets the coverage bar over n trials."""
@@ -365,6 +389,30 @@ def write_report(d: Path) -> Path:
                      "preset with delta trained, an ensemble of seeds (interval: Student-t prediction interval of "
                      "one more member). Each engine's calibration.json: twin_c4_<engine>_calibration.json.\n")
         parts.append(_md_table(_read_csv(pv), list(_read_csv(pv)[0].keys())))
+    pt = d / "pinn_twins_c4.csv"
+    if pt.is_file():
+        parts.append("\n## Engines side by side on the twin study's trials (C4, P1-P10 at 1 mm, both angles)\n")
+        parts.append("`python -m avalanche_pinn.calibration.pinn_twins`: the one-stage twin study's truths and P1-P10 "
+                     "noise draws (clipped at 0); fv: the two-stage calibration as `calibrate.py` runs it; pinn: "
+                     "`calibrate.engine=pinn` (lagrangian_data, seeds 0-4). Bounds = the twin prior. Per engine and "
+                     "angle over the trials:\n")
+        parts.append(_md_table(engine_summary(_read_csv(pt)), list(ENGINE_SUMMARY),
+                               {"coverage": "{:.2f}", "identifiable_share": "{:.2f}"}))
+        parts.append("\nEvery trial:\n")
+        cols = ["trial", "engine", "param", "truth", "estimate", "q05", "q95", "error", "covered", "identifiable",
+                "misfit_rms_mm", "wall_s", "members", "load_1min"]
+        parts.append(_md_table(_read_csv(pt), cols))
+    ro = d / "solver_roughness_c4.csv"
+    if ro.is_file():
+        parts.append("\n## The reference map's smoothness in the angles (C4, delta 26.3, phi 27.1 deg)\n")
+        parts.append("`python -m avalanche_pinn.calibration.roughness`: per reference setting, solves at small "
+                     "offsets of one angle; norms of the final map whitened by 1 mm. change: how far the map moved; "
+                     "linear: what the 0.5 deg central-difference slope (the bound's) predicts; remainder: the part "
+                     "the slope does not explain; apparent error: the offset a smooth model with that slope reads, "
+                     "minus the true offset, in the bound's sd (1 mm, joint).\n")
+        rows = _read_csv(ro)
+        parts.append(_md_table(rows, ["setting", "param", "offset_deg", "norm_change", "norm_linear", "norm_remainder",
+                                      "apparent_error_sd", "crb_sd_delta_deg", "crb_sd_phi_deg", "solve_wall_s"]))
     bm = d / "benchmark.csv"
     if bm.is_file():
         parts.append("\n## Benchmark\n")
