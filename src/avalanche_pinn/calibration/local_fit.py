@@ -1,0 +1,183 @@
+"""A model accurate at the posterior's own scale for the full deposit map: Gauss-Newton on the solver itself, and
+whether it reaches the Cramer-Rao bound: `python -m avalanche_pinn.calibration.local_fit [--setting ...]`.
+
+Per reference setting (default: the defaults and `reference.order=1`), C4, full map: the one-stage twin study's
+first trials (its truths, calibrate.twins.seed=0; 64-run Sobol design, emulator, emcee) give a first estimate;
+from there Gauss-Newton iterations on the solver's own map: the slopes J from central differences at +-fd_step
+(0.5 deg) around the first estimate (kept), a step dtheta = (J^T J)^-1 J^T r on the whitened residual r, one
+solve per iteration, stopped when every step is below `tol` posterior sd or after `max_iter` steps; a step that
+raises the misfit is halved once, then the iteration stops. The posterior is the Laplace one: Gaussian at the last
+iterate, covariance (J^T J)^-1 (noise sigma whitened), truncated to the bounds; the interval its 5-95 % quantiles.
+The bound is the twin study's: J from +-0.5 deg at the truth. With a map that is smooth in the angles at the bound's
+scale (calibration.roughness) the iterations converge and the widths are the bound's; where the map is not,
+they do not. One row per setting, trial, noise and angle in <out>/local_fit_map_c4.csv (twins COLUMNS plus the
+first stage's estimate and interval, iterations, solves, the misfit per value at the start and at the end).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .pinn_demo import _compose
+
+EXTRA = ("setting", "stage1_estimate", "stage1_q05", "stage1_q95", "stage1_covered", "iterations", "solves",
+         "chi2_per_value_start", "chi2_per_value_end", "converged", "cpu", "cores")
+
+
+def gauss_newton(solve, obs_w, extract_w, theta0, lo, hi, step: float, max_iter: int = 4, tol: float = 0.1) -> dict:
+    """Gauss-Newton on a forward map. solve(list of angle arrays) -> runs; extract_w(run) -> whitened values
+    (values / scale / noise); obs_w: whitened observations. Returns the last iterate, its covariance (J^T J)^-1,
+    the iterations and solves made, the misfit per value at the start and the end, and whether it converged."""
+    from . import posterior as post
+
+    theta = np.asarray(theta0, float)
+    fd = post.fd_points(theta, np.full(theta.size, step), lo, hi)
+    runs = solve([theta] + fd)
+    f = extract_w(runs[0])
+    J = post.jacobian_from_points([extract_w(r) for r in runs[1:]], fd)
+    cov = np.linalg.inv(J.T @ J)
+    sd = np.sqrt(np.diag(cov))
+    chi2 = float(np.sum((obs_w - f) ** 2))
+    start, solves, it, converged = chi2, len(runs), 0, False
+    while it < max_iter:
+        d = cov @ (J.T @ (obs_w - f))
+        if np.all(np.abs(d) < tol * sd):
+            converged = True
+            break
+        for _ in range(2):  # the step, then half of it if the misfit rose
+            cand = np.clip(theta + d, lo, hi)
+            fc = extract_w(solve([cand])[0])
+            solves += 1
+            chi2c = float(np.sum((obs_w - fc) ** 2))
+            if chi2c <= chi2:
+                break
+            d = d / 2
+        it += 1
+        if chi2c > chi2:
+            break  # no descent along the Gauss-Newton direction: the map is not what J says at this scale
+        theta, f, chi2 = cand, fc, chi2c
+    return {"theta": theta, "cov": cov, "sd": sd, "iterations": it, "solves": solves,
+            "chi2_per_value_start": start / obs_w.size, "chi2_per_value_end": chi2 / obs_w.size,
+            "converged": converged}
+
+
+def laplace_summary(theta: np.ndarray, cov: np.ndarray, names, bounds: dict, seed: int, n: int = 20000) -> dict:
+    """Per angle the truncated Gaussian's median (the estimate) and 5-95 % interval (the calibration's summary
+    layout; identifiable: the interval spans < 60 % of the bounds)."""
+    rng = np.random.default_rng(seed)
+    s = rng.multivariate_normal(theta, cov, size=n)
+    lo = np.array([bounds[p][0] for p in names])
+    hi = np.array([bounds[p][1] for p in names])
+    inside = np.all((s >= lo) & (s <= hi), axis=1)
+    s = s[inside] if inside.sum() > n // 100 else np.clip(s, lo, hi)
+    out = {}
+    for i, p in enumerate(names):
+        q05, q50, q95 = (float(v) for v in np.quantile(s[:, i], [0.05, 0.5, 0.95]))
+        frac = (q95 - q05) / (bounds[p][1] - bounds[p][0])
+        out[p] = {"estimate": q50, "interval_90": [q05, q95], "width_90": q95 - q05, "identifiable": frac < 0.6}
+    return out
+
+
+def main(argv: list | None = None) -> int:
+    from ..io import write_text
+    from ..provenance import cpu_name
+    from . import posterior as post
+    from .forward import design_points, solve_batch
+    from .observations import map_block, noisy
+    from .run import _theta_dicts, fit_block_emulator, posterior_from
+    from .spec import _plain, spec_from_config
+    from .twins import COLUMNS, _fmt, _trial_rows, draw_truths
+
+    ap = argparse.ArgumentParser(prog="python -m avalanche_pinn.calibration.local_fit", description=__doc__)
+    ap.add_argument("--out", default="results/calibration")
+    ap.add_argument("--trials", type=int, default=20)
+    ap.add_argument("--noise-mm", default="1,3")
+    ap.add_argument("--setting", action="append", default=None,
+                    help="reference overrides of one setting, space-separated (repeatable; default: the defaults "
+                         "and reference.order=1)")
+    ap.add_argument("--override", action="append", default=[], help="an override for every setting (tests)")
+    ap.add_argument("--max-iter", type=int, default=4)
+    a = ap.parse_args(argv)
+    try:
+        noises = [float(v) for v in a.noise_mm.split(",")]
+        if not noises or min(noises) <= 0:
+            raise ValueError
+    except ValueError:
+        print(f"local_fit: --noise-mm {a.noise_mm!r} must be positive numbers, comma-separated", file=sys.stderr)
+        return 2
+    settings = a.setting if a.setting is not None else ["", "reference.order=1"]
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "local_fit_map_c4.csv"
+    columns = COLUMNS + EXTRA
+    rows: list = []
+    for setting in settings:
+        cfg = _compose(["experiment=calibration_twins", "case=c4"] + setting.split()
+                       + a.override)
+        spec = spec_from_config(cfg.calibrate)
+        tw = dict(_plain(cfg.calibrate.twins))
+        if a.trials > int(tw["n_trials"]):
+            print(f"local_fit: --trials {a.trials} exceeds the twin study's {tw['n_trials']}", file=sys.stderr)
+            return 2
+        lo, hi = spec.lo_hi()
+        truths = draw_truths(spec, tw)[:a.trials]
+        kind_index = [str(k) for k in tw["data"]].index("map")
+
+        def solve(thetas, cfg=cfg, spec=spec):
+            return solve_batch(cfg.case, cfg.reference, _theta_dicts(spec, thetas), spec.workers)
+
+        t0 = time.perf_counter()
+        design = design_points(spec.bounds, spec.params, spec.n_design, spec.design, spec.seed)
+        step = np.full(len(spec.params), spec.fd_step_deg)
+        fd_t = [post.fd_points(t, step, lo, hi) for t in truths]
+        runs = solve(list(design) + list(truths) + [p for f in fd_t for p in f])
+        nd, nt = len(design), len(truths)
+        d_runs, t_runs, f_runs = runs[:nd], runs[nd:nd + nt], runs[nd + nt:]
+        block = map_block(np.zeros_like(d_runs[0].h), 1.0, name="map")
+        em = fit_block_emulator(block, design, d_runs, spec)
+        print(f"{setting or 'default'}: {len(runs)} solves in {time.perf_counter() - t0:.0f} s; emulator "
+              f"{em.k} components, LOO {em.loo_rmse:.3f} mm", flush=True)
+        st = {"case": "c4", "truths": truths}
+        for trial in range(nt):
+            J_t = post.jacobian_from_points([block.extract(r) / block.scale for r in f_runs[4 * trial:4 * trial + 4]],
+                                            fd_t[trial])
+            for noise in noises:
+                rng = np.random.default_rng([spec.seed, trial, kind_index, int(round(noise * 1000))])
+                obs = noisy(block.extract(t_runs[trial]), block.scale, noise, rng)
+                block.noise = noise
+                t1 = time.perf_counter()
+                pos = posterior_from(spec, [(em, block, obs)], seed=spec.seed + trial)
+                s1 = pos["summary"]
+                est1 = np.array([s1[p]["estimate"] for p in spec.params])
+                gn = gauss_newton(solve, obs / block.scale / noise,
+                                  lambda r: block.extract(r) / block.scale / noise, est1, lo, hi, spec.fd_step_deg,
+                                  max_iter=a.max_iter)
+                summ = laplace_summary(gn["theta"], gn["cov"], spec.params, spec.bounds, spec.seed + trial)
+                wall = time.perf_counter() - t1
+                for i, r in enumerate(_trial_rows(st, spec, summ, trial, "map", noise, J_t, em.loo_rmse, wall)):
+                    p, tv = spec.params[i], truths[trial][i]
+                    q = s1[p]["interval_90"]
+                    r.update({"setting": setting or "default", "stage1_estimate": s1[p]["estimate"],
+                              "stage1_q05": q[0], "stage1_q95": q[1], "stage1_covered": int(q[0] <= tv <= q[1]),
+                              "iterations": gn["iterations"], "solves": gn["solves"],
+                              "chi2_per_value_start": gn["chi2_per_value_start"],
+                              "chi2_per_value_end": gn["chi2_per_value_end"], "converged": int(gn["converged"]),
+                              "cpu": cpu_name().replace(",", " "), "cores": os.cpu_count()})
+                    rows.append(r)
+                last = rows[-2:]
+                print(f"  trial {trial} {noise:g} mm: " + ", ".join(
+                    f"{r['param']} err {r['error']:+.3f} width/bound {r['width_over_crb']:.2f} covered {r['covered']}"
+                    for r in last) + f"; {gn['iterations']} it, converged {gn['converged']}, {wall:.0f} s", flush=True)
+                write_text(path, "\n".join([",".join(columns)] + [",".join(_fmt(r[c]) for c in columns)
+                                                                  for r in rows]) + "\n")
+    print(f"-> {path} ({len(rows)} rows)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
