@@ -135,5 +135,35 @@ def test_engine_pinn_end_to_end_at_a_tiny_budget(tmp_path):
     assert saved["engine"] == "pinn" and rep["cost"]["pinn_runs"] == 2 and len(d["members"]) == 2
     assert d["interval_90"][0] <= d["estimate"] <= d["interval_90"][1] and d["truth"] == 28.0
     assert saved["misfit_at_estimate"]["synthetic_P1-P10"]["n_values"] == 10
+    assert d["crb_width_90"] > 0 and rep["cost"]["solver_runs"] == 1 + 2  # the twin, then the bound at the estimate
     assert (tmp_path / "out" / "figures" / "pinn_angle_history.png").is_file()
     assert (tmp_path / "out" / "posterior_samples.csv").read_text().startswith("seed,delta_deg")
+
+
+def test_data_bound_flags_an_angle_the_observations_cannot_see_however_well_the_members_agree(monkeypatch):
+    from avalanche_pinn.calibration import forward
+    from avalanche_pinn.calibration.forward import Run
+    from avalanche_pinn.calibration.observations import points_block
+    from avalanche_pinn.calibration.pinn_engine import data_bound
+    from avalanche_pinn.calibration.spec import spec_from_config
+
+    x, y = np.linspace(0.0, 1.0, 11), np.linspace(0.0, 1.0, 11)
+
+    ramp = np.linspace(-1.0, 1.0, 11)[:, None] * np.ones((1, 11))
+
+    def solve(case, ref, thetas, workers=2):  # depth 10 mm + 2 mm per degree of delta, +-0.01 mm per degree of phi
+        h = lambda t: 0.01 + 2e-3 * (t["delta_deg"] - 28) + 1e-5 * ramp * (t["phi_deg"] - 24)  # noqa: E731
+        return [Run(theta=t, h=h(t), x=x, y=y, t=1.0, wall_s=0.0, from_cache=False, hash="x") for t in thetas]
+
+    monkeypatch.setattr(forward, "solve_batch", solve)
+    spec = spec_from_config({"params": ["delta_deg", "phi_deg"], "bounds": {"delta_deg": [24, 32],
+                                                                           "phi_deg": [20, 32]}})
+    b = points_block(np.array([0.3, 0.5, 0.7]), np.array([0.5, 0.5, 0.5]), np.zeros(3), 1.0, x, y)
+    members = np.array([[28.0, 20.8], [28.1, 20.81], [27.9, 20.79]])  # phi: members agree, near no bound
+    summ = ensemble_summary(members, spec.params, spec.bounds, 0.6)
+    assert summ["phi_deg"]["identifiable"]  # the ensemble alone would call it pinned
+    assert data_bound(summ, spec, {}, {}, [b]) == 4
+    # delta: 2 mm/deg at three points, 1 mm noise -> conditional sd 1/(2 sqrt 3) deg; phi 100x weaker -> flagged
+    assert summ["delta_deg"]["crb_width_90_conditional"] == pytest.approx(2 * 1.6449 / (2 * np.sqrt(3)), rel=1e-3)
+    assert not summ["phi_deg"]["identifiable"] and "Cramer-Rao" in summ["phi_deg"]["identifiability_reason"]
+    assert summ["delta_deg"]["identifiable"] and summ["delta_deg"]["crb_width_90"] < 0.6 * 8

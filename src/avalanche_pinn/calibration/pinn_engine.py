@@ -259,6 +259,36 @@ def ensemble_summary(values: np.ndarray, names, bounds: dict, max_fraction: floa
     return out
 
 
+def data_bound(summary: dict, spec, case: dict, ref: dict, blocks) -> int:
+    """The Cramer-Rao bound of the observations at the ensemble's estimate (solver runs at its +-fd_step
+    neighbours), written beside each angle's interval; an angle whose joint bound spans more than
+    identifiable_max_fraction of the bounds is flagged not identifiable (no estimator can pin it from these data,
+    however well the members agree). Returns the solver runs made."""
+    from . import posterior as post
+    from .forward import solve_batch
+    from .run import _theta_dicts, crb_from_jacobians
+
+    lo, hi = spec.lo_hi()
+    est = np.array([summary[n]["estimate"] for n in spec.params])
+    fd = post.fd_points(est, np.full(len(est), spec.fd_step_deg), lo, hi)
+    runs = solve_batch(case, ref, _theta_dicts(spec, fd), spec.workers)
+    jacs = [post.jacobian_from_points([b.extract(r) / b.scale for r in runs], fd) for b in blocks]
+    crb = crb_from_jacobians(jacs, [b.noise for b in blocks])
+    for i, n in enumerate(spec.params):
+        s = summary[n]
+        w = float(crb["width_90"][i])
+        s["crb_width_90"], s["crb_width_90_conditional"] = w, float(crb["width_90_conditional"][i])
+        s["crb_at"] = float(est[i])
+        s["width_over_crb"] = float(s["width_90"] / w) if w > 0 and math.isfinite(w) else None
+        frac = w / (hi[i] - lo[i])
+        if not frac <= spec.identifiable_max_fraction:  # inf and nan too
+            reason = f"the data's Cramer-Rao width spans {100 * frac:.0f} % of the bounds"
+            old = s["identifiability_reason"] if not s["identifiable"] else ""
+            s["identifiable"] = False
+            s["identifiability_reason"] = "; ".join(r for r in (old, reason) if r)
+    return len(runs)
+
+
 # ---- the engine ----------------------------------------------------------------------------------------------------
 def calibrate_pinn(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> dict:
     from omegaconf import OmegaConf
@@ -296,6 +326,9 @@ def calibrate_pinn(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) 
     wall_train = time.perf_counter() - t_train
     values = np.array([m["value"] for m in members])
     summary = ensemble_summary(values, spec.params, spec.bounds, spec.identifiable_max_fraction)
+    if spec.crb:  # what the data can tell: the members' spread cannot (they agree when the residual, not the data,
+        # moves them); the solver's sensitivities at the estimate give the Cramer-Rao bound of the observations
+        solver_runs += data_bound(summary, spec, case, ref, blocks)
     for n in spec.params:
         if truth is not None:
             summary[n]["truth"] = truth[n]
