@@ -402,6 +402,31 @@ def write_report(d: Path) -> Path:
         cols = ["trial", "engine", "param", "truth", "estimate", "q05", "q95", "error", "covered", "identifiable",
                 "misfit_rms_mm", "wall_s", "members", "load_1min"]
         parts.append(_md_table(_read_csv(pt), cols))
+    lf = d / "local_fit_map_c4.csv"
+    if lf.is_file():
+        parts.append("\n## Gauss-Newton on the solver for the full map (C4; local_fit_map_c4.csv)\n")
+        parts.append("`python -m avalanche_pinn.calibration.local_fit`: per reference setting, the one-stage twin "
+                     "study's first trials, their first estimate from the 64-run emulator, then Gauss-Newton on the "
+                     "solver's map with the 0.5 deg slopes at that estimate and the Laplace posterior; the bound at "
+                     "the truth (as the twin study's). Per setting, noise and angle:\n")
+        rows = _read_csv(lf)
+        out = []
+        for setting in dict.fromkeys(r["setting"] for r in rows):
+            g = [r for r in rows if r["setting"] == setting]
+            for s in twin_summary(g):
+                sub = [r for r in g if _f(r["noise_mm"]) == s["noise_mm"] and r["param"] == s["param"]]
+                tv = np.array([_f(r["truth"]) for r in sub])
+                covered1 = int(sum(_f(r["stage1_q05"]) <= t <= _f(r["stage1_q95"]) for r, t in zip(sub, tv)))
+                out.append({"setting": setting, **{k: s[k] for k in ("noise_mm", "param", "trials",
+                                                                       "abs_error_median", "within_bar",
+                                                                       "width_over_crb_median", "coverage",
+                                                                       "coverage_ci_lo", "coverage_ci_hi")},
+                            "stage1_coverage": covered1 / len(sub),
+                            "converged_share": float(np.mean([_f(r["converged"]) for r in sub])),
+                            "solves_median": float(np.median([_f(r["solves"]) for r in sub]))})
+        parts.append(_md_table(out, list(out[0].keys()), {"coverage": "{:.2f}", "stage1_coverage": "{:.2f}",
+                                                          "within_bar": "{:.2f}", "converged_share": "{:.2f}",
+                                                          "solves_median": "{:.0f}"}))
     ro = d / "solver_roughness_c4.csv"
     if ro.is_file():
         parts.append("\n## The reference map's smoothness in the angles (C4, delta 26.3, phi 27.1 deg)\n")
