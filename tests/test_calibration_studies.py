@@ -97,3 +97,46 @@ def test_engine_summary_counts_coverage_and_bias_per_engine_and_angle(tmp_path):
     pd.DataFrame([{c: r.get(c, 0) for c in cols} for r in rows]).to_csv(tmp_path / "pinn_twins_c4.csv", index=False)
     text = write_report(tmp_path).read_text()
     assert "Engines side by side on the twin study's trials" in text and "| pinn | delta_deg | 3 |" in text
+
+
+def test_gauss_newton_on_a_linear_map_is_least_squares_in_one_step_and_laplace_is_its_gaussian():
+    from avalanche_pinn.calibration import posterior as post
+
+    rng = np.random.default_rng(0)
+    A = rng.standard_normal((200, 2)) * np.array([5.0, 1.0])  # whitened values per degree
+    b = rng.standard_normal(200)
+    f = lambda th: A @ np.asarray(th, float) + b  # noqa: E731
+    truth = np.array([27.0, 25.0])
+    obs = f(truth) + rng.standard_normal(200)
+    calls = []
+
+    def solve(thetas):
+        calls.append(len(thetas))
+        return [np.asarray(t, float) for t in thetas]  # a "run" is its angles; extract_w applies the map
+
+    gn = post.gauss_newton(solve, obs, f, truth + np.array([0.3, -1.0]), [24, 20], [32, 32], 0.5)
+    ls = np.linalg.lstsq(A, obs - b, rcond=None)[0]
+    assert np.allclose(gn["theta"], ls, atol=1e-9) and gn["converged"] and gn["iterations"] == 1
+    assert np.allclose(gn["cov"], np.linalg.inv(A.T @ A))
+    assert gn["solves"] == 5 + 1 and calls == [5, 1]  # the estimate and its 4 neighbours, then one step
+    assert gn["chi2_per_value_end"] <= gn["chi2_per_value_start"]
+    summ, samples = post.laplace_summary(gn["theta"], gn["cov"], ["delta_deg", "phi_deg"],
+                                         {"delta_deg": (24.0, 32.0), "phi_deg": (20.0, 32.0)}, seed=0)
+    for i, p in enumerate(["delta_deg", "phi_deg"]):
+        sd = np.sqrt(gn["cov"][i, i])
+        assert summ[p]["estimate"] == pytest.approx(gn["theta"][i], abs=0.03 * sd)
+        assert summ[p]["width_90"] == pytest.approx(2 * 1.6449 * sd, rel=0.03)
+        assert summ[p]["identifiable"]
+    assert samples.shape[1] == 2
+
+
+def test_gauss_newton_stops_where_the_step_raises_the_misfit():
+    from avalanche_pinn.calibration import posterior as post
+
+    # the slopes say "go up", the map (a step at 27.05) says every step up is worse: no descent, it stops
+    f = lambda th: np.array([10.0 * (th[0] - 27.0) + 50.0 * (th[0] > 27.05), th[1] - 25.0])  # noqa: E731
+    obs = np.array([20.0, 0.0])  # slope 60 per degree over +-0.5: a step of 0.33, halved to 0.17, both past 27.05
+    gn = post.gauss_newton(lambda ts: [np.asarray(t, float) for t in ts], obs, f, np.array([27.0, 25.0]),
+                           [24, 20], [32, 32], 0.5)
+    assert not gn["converged"] and gn["iterations"] == 1
+    assert gn["theta"] == pytest.approx([27.0, 25.0])  # the start kept

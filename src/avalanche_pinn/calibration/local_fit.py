@@ -24,63 +24,10 @@ from pathlib import Path
 import numpy as np
 
 from .pinn_demo import _compose
+from .posterior import gauss_newton, laplace_summary
 
 EXTRA = ("setting", "stage1_estimate", "stage1_q05", "stage1_q95", "stage1_covered", "iterations", "solves",
          "chi2_per_value_start", "chi2_per_value_end", "converged", "cpu", "cores")
-
-
-def gauss_newton(solve, obs_w, extract_w, theta0, lo, hi, step: float, max_iter: int = 4, tol: float = 0.1) -> dict:
-    """Gauss-Newton on a forward map. solve(list of angle arrays) -> runs; extract_w(run) -> whitened values
-    (values / scale / noise); obs_w: whitened observations. Returns the last iterate, its covariance (J^T J)^-1,
-    the iterations and solves made, the misfit per value at the start and the end, and whether it converged."""
-    from . import posterior as post
-
-    theta = np.asarray(theta0, float)
-    fd = post.fd_points(theta, np.full(theta.size, step), lo, hi)
-    runs = solve([theta] + fd)
-    f = extract_w(runs[0])
-    J = post.jacobian_from_points([extract_w(r) for r in runs[1:]], fd)
-    cov = np.linalg.inv(J.T @ J)
-    sd = np.sqrt(np.diag(cov))
-    chi2 = float(np.sum((obs_w - f) ** 2))
-    start, solves, it, converged = chi2, len(runs), 0, False
-    while it < max_iter:
-        d = cov @ (J.T @ (obs_w - f))
-        if np.all(np.abs(d) < tol * sd):
-            converged = True
-            break
-        for _ in range(2):  # the step, then half of it if the misfit rose
-            cand = np.clip(theta + d, lo, hi)
-            fc = extract_w(solve([cand])[0])
-            solves += 1
-            chi2c = float(np.sum((obs_w - fc) ** 2))
-            if chi2c <= chi2:
-                break
-            d = d / 2
-        it += 1
-        if chi2c > chi2:
-            break  # no descent along the Gauss-Newton direction: the map is not what J says at this scale
-        theta, f, chi2 = cand, fc, chi2c
-    return {"theta": theta, "cov": cov, "sd": sd, "iterations": it, "solves": solves,
-            "chi2_per_value_start": start / obs_w.size, "chi2_per_value_end": chi2 / obs_w.size,
-            "converged": converged}
-
-
-def laplace_summary(theta: np.ndarray, cov: np.ndarray, names, bounds: dict, seed: int, n: int = 20000) -> dict:
-    """Per angle the truncated Gaussian's median (the estimate) and 5-95 % interval (the calibration's summary
-    layout; identifiable: the interval spans < 60 % of the bounds)."""
-    rng = np.random.default_rng(seed)
-    s = rng.multivariate_normal(theta, cov, size=n)
-    lo = np.array([bounds[p][0] for p in names])
-    hi = np.array([bounds[p][1] for p in names])
-    inside = np.all((s >= lo) & (s <= hi), axis=1)
-    s = s[inside] if inside.sum() > n // 100 else np.clip(s, lo, hi)
-    out = {}
-    for i, p in enumerate(names):
-        q05, q50, q95 = (float(v) for v in np.quantile(s[:, i], [0.05, 0.5, 0.95]))
-        frac = (q95 - q05) / (bounds[p][1] - bounds[p][0])
-        out[p] = {"estimate": q50, "interval_90": [q05, q95], "width_90": q95 - q05, "identifiable": frac < 0.6}
-    return out
 
 
 def main(argv: list | None = None) -> int:
@@ -157,7 +104,7 @@ def main(argv: list | None = None) -> int:
                 gn = gauss_newton(solve, obs / block.scale / noise,
                                   lambda r: block.extract(r) / block.scale / noise, est1, lo, hi, spec.fd_step_deg,
                                   max_iter=a.max_iter)
-                summ = laplace_summary(gn["theta"], gn["cov"], spec.params, spec.bounds, spec.seed + trial)
+                summ, _ = laplace_summary(gn["theta"], gn["cov"], spec.params, spec.bounds, spec.seed + trial)
                 wall = time.perf_counter() - t1
                 for i, r in enumerate(_trial_rows(st, spec, summ, trial, "map", noise, J_t, em.loo_rmse, wall)):
                     p, tv = spec.params[i], truths[trial][i]

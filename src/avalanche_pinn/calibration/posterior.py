@@ -196,3 +196,61 @@ def sobol_indices(f: Callable[[np.ndarray], np.ndarray], names: Sequence[str], l
     if used > 0:
         S1, ST = S1 / used, ST / used
     return {nm: {"S1": float(a), "ST": float(b)} for nm, a, b in zip(names, S1, ST)}
+
+
+def gauss_newton(solve, obs_w, extract_w, theta0, lo, hi, step: float, max_iter: int = 4, tol: float = 0.1) -> dict:
+    """Gauss-Newton on a forward map. solve(list of angle arrays) -> runs; extract_w(run) -> whitened values
+    (values / scale / noise); obs_w: whitened observations. Returns the last iterate, its covariance (J^T J)^-1,
+    the iterations and solves made, the misfit per value at the start and the end, and whether it converged."""
+    theta = np.asarray(theta0, float)
+    fd = fd_points(theta, np.full(theta.size, step), lo, hi)
+    runs = solve([theta] + fd)
+    f = extract_w(runs[0])
+    J = jacobian_from_points([extract_w(r) for r in runs[1:]], fd)
+    cov = np.linalg.inv(J.T @ J)
+    sd = np.sqrt(np.diag(cov))
+    chi2 = float(np.sum((obs_w - f) ** 2))
+    start, solves, it, converged = chi2, len(runs), 0, False
+    while it < max_iter:
+        d = cov @ (J.T @ (obs_w - f))
+        if np.all(np.abs(d) < tol * sd):
+            converged = True
+            break
+        for _ in range(2):  # the step, then half of it if the misfit rose
+            cand = np.clip(theta + d, lo, hi)
+            fc = extract_w(solve([cand])[0])
+            solves += 1
+            chi2c = float(np.sum((obs_w - fc) ** 2))
+            if chi2c <= chi2:
+                break
+            d = d / 2
+        it += 1
+        if chi2c > chi2:
+            break  # no descent along the Gauss-Newton direction: the map is not what J says at this scale
+        theta, f, chi2 = cand, fc, chi2c
+    return {"theta": theta, "cov": cov, "sd": sd, "iterations": it, "solves": solves,
+            "chi2_per_value_start": start / obs_w.size, "chi2_per_value_end": chi2 / obs_w.size,
+            "converged": converged}
+
+
+def laplace_summary(theta: np.ndarray, cov: np.ndarray, names, bounds: dict, seed: int, n: int = 20000,
+                    max_fraction: float = 0.6) -> tuple:
+    """The Laplace posterior N(theta, cov) truncated to the bounds: per angle its median (the estimate) and 5-95 %
+    interval in the calibration's summary layout (identifiable: the interval spans < max_fraction of the bounds),
+    and the samples."""
+    rng = np.random.default_rng(seed)
+    s = rng.multivariate_normal(theta, cov, size=n)
+    lo = np.array([bounds[p][0] for p in names])
+    hi = np.array([bounds[p][1] for p in names])
+    inside = np.all((s >= lo) & (s <= hi), axis=1)
+    s = s[inside] if inside.sum() > n // 100 else np.clip(s, lo, hi)
+    out = {}
+    for i, p in enumerate(names):
+        q05, q50, q95 = (float(v) for v in np.quantile(s[:, i], [0.05, 0.5, 0.95]))
+        frac = (q95 - q05) / (bounds[p][1] - bounds[p][0])
+        out[p] = {"estimate": q50, "interval_90": [q05, q95], "width_90": q95 - q05, "mean": float(s[:, i].mean()),
+                  "sd": float(s[:, i].std()), "bounds": list(bounds[p]), "width_fraction_of_bounds": frac,
+                  "identifiable": bool(frac < max_fraction),
+                  "identifiability_reason": "bounded by the data" if frac < max_fraction else
+                  f"90 % interval spans {100 * frac:.0f} % of the bounds"}
+    return out, s
