@@ -437,3 +437,43 @@ def test_refine_auto_keeps_one_stage_for_a_deposit_map():
     assert not two_stages(spec_from_config({**base, "refine": "false"}), [pts])
     with pytest.raises(ValueError, match="calibrate.refine"):
         spec_from_config({**base, "refine": "sometimes"})
+    from avalanche_pinn.calibration.spec import uses_gauss_newton
+
+    dmap.noise, pts.noise = 1.0, 1.0
+    assert uses_gauss_newton(auto, [dmap]) and not uses_gauss_newton(auto, [pts])
+    dmap.noise = 0.0  # exact data: no Laplace width
+    assert not uses_gauss_newton(auto, [dmap]) and uses_gauss_newton(spec_from_config({**base, "gauss_newton": True}),
+                                                                      [pts])
+    with pytest.raises(ValueError, match="calibrate.gauss_newton"):
+        spec_from_config({**base, "gauss_newton": "sometimes"})
+
+
+def test_a_deposit_map_ends_with_gauss_newton_on_the_solver(tmp_path):
+    """A coarse C4 map at delta 26.5, phi 24 plus 1 mm noise: the one-stage emulator estimate, then Gauss-Newton on
+    the solver and its Laplace posterior (auto for a map); the cost counts its solves; false keeps the emulator's
+    posterior; true with exact data is refused before any solve."""
+    from avalanche_pinn.calibration.forward import solve_batch
+    from avalanche_pinn.calibration.run import calibrate, final_lines
+
+    base = ["case=c4", f"reference.cache_dir={tmp_path / 'cache'}", "calibrate.map_design=12"] + COARSE
+    cfg0 = compose(base, config_name="calibrate")
+    run = solve_batch(cfg0.case, cfg0.reference, [{"delta_deg": 26.5, "phi_deg": 24.0}], workers=1)[0]
+    h = run.h + 1e-3 * np.random.default_rng(0).standard_normal(run.h.shape)
+    np.savez(tmp_path / "map.npz", h=h)
+    ov = base + [f"data.observations={tmp_path / 'map.npz'}", "calibrate.noise_mm=1.0"]
+    rep = calibrate(compose(ov, config_name="calibrate"), tmp_path / "out", log=lambda m: None)
+    g = rep["design"]["gauss_newton"]
+    assert g is not None and g["solves"] >= 5 and g["chi2_per_value_end"] <= g["chi2_per_value_start"]
+    assert rep["cost"]["solver_runs"] == 12 + g["solves"] + 5  # design, Gauss-Newton, the check and its bound
+    assert rep["estimate_is"].startswith("median of the Laplace posterior")
+    d = rep["parameters"]["delta_deg"]
+    assert abs(d["estimate"] - 26.5) < 0.5 and d["interval_90"][0] < d["estimate"] < d["interval_90"][1]
+    assert any("Gauss-Newton" in ln for ln in final_lines(rep, tmp_path / "out"))
+    rep0 = calibrate(compose(ov + ["calibrate.gauss_newton=false"], config_name="calibrate"), tmp_path / "out0",
+                     log=lambda m: None)
+    assert rep0["design"]["gauss_newton"] is None and rep0["estimate_is"] == "posterior median"
+    with pytest.raises(ValueError, match="gauss_newton=true needs"):
+        calibrate(compose(base + [f"data.observations={tmp_path / 'map.npz'}", "calibrate.noise_mm=0",
+                                  "calibrate.gauss_newton=true"], config_name="calibrate"), tmp_path / "x",
+                  log=lambda m: None)
+    assert not (tmp_path / "x").exists()

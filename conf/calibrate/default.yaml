@@ -29,6 +29,9 @@ map_design: 64             #   two stages, false one stage of n_design runs). do
 refine_min_points: 8       # the local emulator's least design size (the nearest first-stage runs fill it)
 refine_quantile: 0.005     # the box: the first posterior's [q, 1 - q] quantiles,
 refine_pad: 0.25           #   widened by this share of their span on each side (and at least +-fd_step_deg)
+gauss_newton: auto         # after a one-stage posterior: Gauss-Newton on the solver from its estimate (2 x params solves
+gauss_newton_iter: 4       #   for the slopes, then one a step) and the Laplace posterior; auto: for a deposit map
+                           #   with noise > 0 (true: always, false: never). docs/calibration.md has the measurements
 observed_area_m2: null     # a final wetted area (m^2, h > H0/50) to fit, e.g. a published run's
 twins: null                # set by experiment=calibration_twins
 pinn:                      # engine pinn: the angles trained with the PINN (calibration/pinn_engine.py)

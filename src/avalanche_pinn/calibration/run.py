@@ -14,7 +14,7 @@ import numpy as np
 from . import posterior as post
 from .forward import Run, design_points, grid_for, scene_for, solve_batch
 from .observations import Block, area_block, load_block, noisy, observation_paths, points_block
-from .spec import CalibrationSpec, _plain, spec_from_config, two_stages
+from .spec import CalibrationSpec, _plain, spec_from_config, two_stages, uses_gauss_newton
 from .surrogate import BlockLikelihood, Emulator, fit_emulator
 
 logging.getLogger("emcee").setLevel(logging.ERROR)  # short-chain autocorrelation notes: reported in the json
@@ -171,6 +171,9 @@ def prepare(cfg: Any) -> dict:
         if not (math.isfinite(area) and area > 0):
             raise ValueError(f"calibrate.observed_area_m2 must be > 0, got {area}")
         blocks.append(area_block(area, spec.area_sigma_m2, scene.wet_threshold, name="wetted_area"))
+    if spec.gauss_newton is True and (any(b.noise <= 0 for b in blocks) or (not blocks and spec.noise_mm <= 0)):
+        raise ValueError("calibrate.gauss_newton=true needs every observation's noise > 0 (its Laplace width is "
+                         "noise-scaled)")
     return {"spec": spec, "case": case, "ref": ref, "scene": scene, "x": x, "y": y, "blocks": blocks}
 
 
@@ -238,6 +241,23 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
                        "solve_wall_s": wall_refine_solve, "wall_s": wall_refine,
                        "box_edge_mass": dict(zip(spec.params, box_edge_mass(pos["samples"], box, spec))),
                        "stage1": stage1}
+    gn_info = None
+    if not refine and uses_gauss_newton(spec, blocks):
+        # a deposit map pins the angles below what the emulator resolves: Gauss-Newton on the solver's own values
+        # from the emulator's estimate, the Laplace posterior at its last iterate (docs/calibration.md)
+        t_gn = time.perf_counter()
+        obs_w = np.concatenate([b.observed / b.scale / b.noise for b in blocks])
+        gn = post.gauss_newton(lambda th: solve_batch(case, ref, _theta_dicts(spec, th), spec.workers), obs_w,
+                               lambda r: np.concatenate([b.extract(r) / b.scale / b.noise for b in blocks]), est1, lo,
+                               hi, spec.fd_step_deg, spec.gauss_newton_iter)
+        summ, samples = post.laplace_summary(gn["theta"], gn["cov"], spec.params, spec.bounds, spec.seed,
+                                             max_fraction=spec.identifiable_max_fraction)
+        pos["summary"], pos["samples"] = summ, samples
+        n_runs += gn["solves"]
+        gn_info = {k: gn[k] for k in ("iterations", "solves", "chi2_per_value_start", "chi2_per_value_end",
+                                      "converged")}
+        gn_info.update({"start": est1.tolist(), "end": gn["theta"].tolist(), "stage1": stage1,
+                        "wall_s": time.perf_counter() - t_gn})
     plo, phi_ = pos["lo"], pos["hi"]
     sens = {}
     for em, b in zip(ems, blocks):
@@ -268,6 +288,10 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
         crb = crb_from_jacobians(jacs, [b.noise for b in blocks])
     wall = time.perf_counter() - t0
     summary = pos["summary"]
+    if gn_info is not None:
+        report_estimate = "median of the Laplace posterior at the last Gauss-Newton iterate"
+    else:
+        report_estimate = "posterior median"
     for i, n in enumerate(spec.params):
         if crb is not None:
             summary[n]["crb_sd"] = float(crb["sd"][i])
@@ -279,8 +303,9 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
         if truth is not None:
             summary[n]["truth"] = truth[n]
     report = {
-        **report_head(case, spec, spec.engine, "posterior median", summary, misfit, blocks, truth),
-        "design": {"stage1": spec.design, "stage1_runs": int(len(design)), "refine": refine_info},
+        **report_head(case, spec, spec.engine, report_estimate, summary, misfit, blocks, truth),
+        "design": {"stage1": spec.design, "stage1_runs": int(len(design)), "refine": refine_info,
+                   "gauss_newton": gn_info},
         "emulator": {b.name: {"components": em.k, "explained_variance": em.explained,
                               "loo_rmse_whitened": em.loo_rmse,
                               "loo_rmse_unit": "mm" if b.kind in ("points", "map") else "sigma",
@@ -359,6 +384,10 @@ def final_lines(report: dict, out_dir: Path) -> list:
         lines.append(f"  {n} = {s['estimate']:.3f} deg, 90 % interval [{lo:.3f}, {hi:.3f}] "
                      f"(width {s['width_90']:.3f}{extra}){flag}")
     c = report["cost"]
+    g = report.get("design", {}).get("gauss_newton")
+    if g:
+        lines.append(f"  Gauss-Newton on the solver: {g['iterations']} step(s), {g['solves']} solves, misfit per value "
+                     f"{g['chi2_per_value_start']:.4g} -> {g['chi2_per_value_end']:.4g}")
     if c.get("refine_runs"):
         lines.append(f"  design: {c['design_runs']} runs over the bounds, then {c['refine_runs']} around the first "
                      "posterior (second stage)")

@@ -51,6 +51,9 @@ class CalibrationSpec:
     refine_min_points: int = 8  # the local emulator's least design size (nearest first-stage runs fill it)
     refine_quantile: float = 0.005  # the box spans the first posterior's [q, 1 - q] quantiles ...
     refine_pad: float = 0.25  # ... widened by this share of that span on each side
+    # after a one-stage posterior: Gauss-Newton on the solver's own values from its estimate, Laplace posterior
+    gauss_newton: Any = "auto"  # True | False | "auto": for a deposit map with noise > 0 (docs/calibration.md)
+    gauss_newton_iter: int = 4  # at most this many steps (one solve each) after the slopes' 2 x params solves
     extra: dict = field(default_factory=dict)
 
     def lo_hi(self) -> tuple[list, list]:
@@ -70,13 +73,26 @@ def _num(cfg: dict, key: str, default: Any, kind=float) -> Any:
     return out
 
 
-def _refine(v: Any) -> Any:
+def _auto_bool(key: str, v: Any) -> Any:
     if isinstance(v, bool):
         return v
     t = str(v).strip().lower()
     if t in ("auto", "true", "false"):
         return {"auto": "auto", "true": True, "false": False}[t]
-    raise ValueError(f"calibrate.refine={v!r}; expected true, false or auto")
+    raise ValueError(f"calibrate.{key}={v!r}; expected true, false or auto")
+
+
+def _refine(v: Any) -> Any:
+    return _auto_bool("refine", v)
+
+
+def uses_gauss_newton(spec: "CalibrationSpec", blocks=()) -> bool:
+    """Whether a one-stage calibration ends with Gauss-Newton on the solver: gauss_newton=true, or auto with a
+    deposit map among the observations and every block's noise > 0 (a map's 38,400 values pin the angles far below
+    what an emulator over the bounds resolves; exact data have no Laplace width)."""
+    if spec.gauss_newton == "auto":
+        return any(getattr(b, "kind", None) == "map" for b in blocks) and all(b.noise > 0 for b in blocks)
+    return bool(spec.gauss_newton)
 
 
 def two_stages(spec: "CalibrationSpec", blocks=()) -> bool:
@@ -150,6 +166,8 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         refine_min_points=_num(cfg, "refine_min_points", 8, int),
         refine_quantile=_num(cfg, "refine_quantile", 0.005),
         refine_pad=_num(cfg, "refine_pad", 0.25),
+        gauss_newton=_auto_bool("gauss_newton", cfg.get("gauss_newton", "auto")),
+        gauss_newton_iter=_num(cfg, "gauss_newton_iter", 4, int),
         extra={"pinn": dict(cfg.get("pinn") or {})},
     )
     if spec.noise_mm < 0:
@@ -171,6 +189,8 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         raise ValueError(f"calibrate.map_design={spec.map_design} is too small (need >= {4 * len(names)})")
     if spec.refine_points < 0 or spec.refine_min_points < 2 * len(names) + 2:
         raise ValueError(f"calibrate: refine_points must be >= 0 and refine_min_points >= {2 * len(names) + 2}")
+    if spec.gauss_newton_iter < 0:
+        raise ValueError(f"calibrate.gauss_newton_iter must be >= 0, got {spec.gauss_newton_iter}")
     if not 0 < spec.refine_quantile < 0.5 or spec.refine_pad < 0:
         raise ValueError("calibrate: refine_quantile must be in (0, 0.5) and refine_pad >= 0")
     return spec
