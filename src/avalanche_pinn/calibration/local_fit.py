@@ -1,7 +1,7 @@
 """A model accurate at the posterior's own scale for the full deposit map: Gauss-Newton on the solver itself, and
 whether it reaches the Cramer-Rao bound: `python -m avalanche_pinn.calibration.local_fit [--setting ...]`.
 
-Per reference setting (default: the defaults and `reference.order=1`), C4, full map: the one-stage twin study's
+Per reference setting (default: the defaults and `reference.order=1`), C4 (`--case`), full map: the one-stage twin study's
 first trials (its truths, calibrate.twins.seed=0; 64-run Sobol design, emulator, emcee) give a first estimate;
 from there Gauss-Newton iterations on the solver's own map: the slopes J from central differences at +-fd_step
 (0.5 deg) around the first estimate (kept), a step dtheta = (J^T J)^-1 J^T r on the whitened residual r, one
@@ -10,7 +10,7 @@ raises the misfit is halved once, then the iteration stops. The posterior is the
 iterate, covariance (J^T J)^-1 (noise sigma whitened), truncated to the bounds; the interval its 5-95 % quantiles.
 The bound is the twin study's: J from +-0.5 deg at the truth. With a map that is smooth in the angles at the bound's
 scale (calibration.roughness) the iterations converge and the widths are the bound's; where the map is not,
-they do not. One row per setting, trial, noise and angle in <out>/local_fit_map_c4.csv (twins COLUMNS plus the
+they do not. One row per setting, trial, noise and angle in <out>/local_fit_map_<case>.csv (twins COLUMNS plus the
 first stage's estimate and interval, iterations, solves, the misfit per value at the start and at the end).
 """
 from __future__ import annotations
@@ -42,6 +42,7 @@ def main(argv: list | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="python -m avalanche_pinn.calibration.local_fit", description=__doc__)
     ap.add_argument("--out", default="results/calibration")
+    ap.add_argument("--case", default="c4", help="a 2D pile case of the twin study (c2, c4)")
     ap.add_argument("--trials", type=int, default=20)
     ap.add_argument("--noise-mm", default="1,3")
     ap.add_argument("--setting", action="append", default=None,
@@ -60,11 +61,11 @@ def main(argv: list | None = None) -> int:
     settings = a.setting if a.setting is not None else ["", "reference.order=1"]
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
-    path = out / "local_fit_map_c4.csv"
+    path = out / f"local_fit_map_{a.case}.csv"
     columns = COLUMNS + EXTRA
     rows: list = []
     for setting in settings:
-        cfg = _compose(["experiment=calibration_twins", "case=c4"] + setting.split()
+        cfg = _compose(["experiment=calibration_twins", f"case={a.case}"] + setting.split()
                        + a.override)
         spec = spec_from_config(cfg.calibrate)
         tw = dict(_plain(cfg.calibrate.twins))
@@ -89,7 +90,7 @@ def main(argv: list | None = None) -> int:
         em = fit_block_emulator(block, design, d_runs, spec)
         print(f"{setting or 'default'}: {len(runs)} solves in {time.perf_counter() - t0:.0f} s; emulator "
               f"{em.k} components, LOO {em.loo_rmse:.3f} mm", flush=True)
-        st = {"case": "c4", "truths": truths}
+        st = {"case": a.case, "truths": truths}
         for trial in range(nt):
             J_t = post.jacobian_from_points([block.extract(r) / block.scale for r in f_runs[4 * trial:4 * trial + 4]],
                                             fd_t[trial])

@@ -402,9 +402,8 @@ def write_report(d: Path) -> Path:
         cols = ["trial", "engine", "param", "truth", "estimate", "q05", "q95", "error", "covered", "identifiable",
                 "misfit_rms_mm", "wall_s", "members", "load_1min"]
         parts.append(_md_table(_read_csv(pt), cols))
-    lf = d / "local_fit_map_c4.csv"
-    if lf.is_file():
-        parts.append("\n## Gauss-Newton on the solver for the full map (C4; local_fit_map_c4.csv)\n")
+    for lf in sorted(d.glob("local_fit_map_*.csv")):
+        parts.append(f"\n## Gauss-Newton on the solver for the full map ({lf.name})\n")
         parts.append("`python -m avalanche_pinn.calibration.local_fit`: per reference setting, the one-stage twin "
                      "study's first trials, their first estimate from the 64-run emulator, then Gauss-Newton on the "
                      "solver's map with the 0.5 deg slopes at that estimate and the Laplace posterior; the bound at "
