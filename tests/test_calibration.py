@@ -432,6 +432,7 @@ def test_refine_auto_keeps_one_stage_for_a_deposit_map():
     pts, dmap = SimpleNamespace(kind="points"), SimpleNamespace(kind="map")
     auto = spec_from_config(base)
     assert auto.refine == "auto" and two_stages(auto, [pts]) and two_stages(auto, [])
+    assert auto.gauss_newton is False
     assert not two_stages(auto, [pts, dmap])
     assert two_stages(spec_from_config({**base, "refine": True}), [dmap])
     assert not two_stages(spec_from_config({**base, "refine": "false"}), [pts])
@@ -440,9 +441,11 @@ def test_refine_auto_keeps_one_stage_for_a_deposit_map():
     from avalanche_pinn.calibration.spec import uses_gauss_newton
 
     dmap.noise, pts.noise = 1.0, 1.0
-    assert uses_gauss_newton(auto, [dmap]) and not uses_gauss_newton(auto, [pts])
+    gn_auto = spec_from_config({**base, "gauss_newton": "auto"})
+    assert not uses_gauss_newton(auto, [dmap])  # off by default
+    assert uses_gauss_newton(gn_auto, [dmap]) and not uses_gauss_newton(gn_auto, [pts])
     dmap.noise = 0.0  # exact data: no Laplace width
-    assert not uses_gauss_newton(auto, [dmap]) and uses_gauss_newton(spec_from_config({**base, "gauss_newton": True}),
+    assert not uses_gauss_newton(gn_auto, [dmap]) and uses_gauss_newton(spec_from_config({**base, "gauss_newton": True}),
                                                                       [pts])
     with pytest.raises(ValueError, match="calibrate.gauss_newton"):
         spec_from_config({**base, "gauss_newton": "sometimes"})
@@ -450,8 +453,8 @@ def test_refine_auto_keeps_one_stage_for_a_deposit_map():
 
 def test_a_deposit_map_ends_with_gauss_newton_on_the_solver(tmp_path):
     """A coarse C4 map at delta 26.5, phi 24 plus 1 mm noise: the one-stage emulator estimate, then Gauss-Newton on
-    the solver and its Laplace posterior (auto for a map); the cost counts its solves; false keeps the emulator's
-    posterior; true with exact data is refused before any solve."""
+    the solver and its Laplace posterior (auto: for a map); the cost counts its solves; false (the default) keeps
+    the emulator's posterior; true with exact data is refused before any solve."""
     from avalanche_pinn.calibration.forward import solve_batch
     from avalanche_pinn.calibration.run import calibrate, final_lines
 
@@ -461,7 +464,8 @@ def test_a_deposit_map_ends_with_gauss_newton_on_the_solver(tmp_path):
     h = run.h + 1e-3 * np.random.default_rng(0).standard_normal(run.h.shape)
     np.savez(tmp_path / "map.npz", h=h)
     ov = base + [f"data.observations={tmp_path / 'map.npz'}", "calibrate.noise_mm=1.0"]
-    rep = calibrate(compose(ov, config_name="calibrate"), tmp_path / "out", log=lambda m: None)
+    rep = calibrate(compose(ov + ["calibrate.gauss_newton=auto"], config_name="calibrate"), tmp_path / "out",
+                    log=lambda m: None)
     g = rep["design"]["gauss_newton"]
     assert g is not None and g["solves"] >= 5 and g["chi2_per_value_end"] <= g["chi2_per_value_start"]
     assert rep["cost"]["solver_runs"] == 12 + g["solves"] + 5  # design, Gauss-Newton, the check and its bound
@@ -469,8 +473,7 @@ def test_a_deposit_map_ends_with_gauss_newton_on_the_solver(tmp_path):
     d = rep["parameters"]["delta_deg"]
     assert abs(d["estimate"] - 26.5) < 0.5 and d["interval_90"][0] < d["estimate"] < d["interval_90"][1]
     assert any("Gauss-Newton" in ln for ln in final_lines(rep, tmp_path / "out"))
-    rep0 = calibrate(compose(ov + ["calibrate.gauss_newton=false"], config_name="calibrate"), tmp_path / "out0",
-                     log=lambda m: None)
+    rep0 = calibrate(compose(ov, config_name="calibrate"), tmp_path / "out0", log=lambda m: None)
     assert rep0["design"]["gauss_newton"] is None and rep0["estimate_is"] == "posterior median"
     with pytest.raises(ValueError, match="gauss_newton=true needs"):
         calibrate(compose(base + [f"data.observations={tmp_path / 'map.npz'}", "calibrate.noise_mm=0",

@@ -29,9 +29,11 @@ map_design: 64             #   two stages, false one stage of n_design runs). do
 refine_min_points: 8       # the local emulator's least design size (the nearest first-stage runs fill it)
 refine_quantile: 0.005     # the box: the first posterior's [q, 1 - q] quantiles,
 refine_pad: 0.25           #   widened by this share of their span on each side (and at least +-fd_step_deg)
-gauss_newton: auto         # after a one-stage posterior: Gauss-Newton on the solver from its estimate (2 x params solves
-gauss_newton_iter: 4       #   for the slopes, then one a step) and the Laplace posterior; auto: for a deposit map
-                           #   with noise > 0 (true: always, false: never). docs/calibration.md has the measurements
+gauss_newton: false        # after a one-stage posterior: Gauss-Newton on the solver from its estimate (2 x params
+gauss_newton_iter: 4       #   solves for the slopes, then one a step) and the Laplace posterior; auto: for a deposit
+                           #   map with noise > 0. Off by default: its intervals reach the bound but under-cover on
+                           #   the second-order solver's map, which is not smooth at the bound's scale; with
+                           #   reference.order=1 they cover (docs/calibration.md, results/calibration/report.md)
 observed_area_m2: null     # a final wetted area (m^2, h > H0/50) to fit, e.g. a published run's
 twins: null                # set by experiment=calibration_twins
 pinn:                      # engine pinn: the angles trained with the PINN (calibration/pinn_engine.py)

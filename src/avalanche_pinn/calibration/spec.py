@@ -52,7 +52,7 @@ class CalibrationSpec:
     refine_quantile: float = 0.005  # the box spans the first posterior's [q, 1 - q] quantiles ...
     refine_pad: float = 0.25  # ... widened by this share of that span on each side
     # after a one-stage posterior: Gauss-Newton on the solver's own values from its estimate, Laplace posterior
-    gauss_newton: Any = "auto"  # True | False | "auto": for a deposit map with noise > 0 (docs/calibration.md)
+    gauss_newton: Any = False  # True | False | "auto": for a deposit map with noise > 0 (docs/calibration.md)
     gauss_newton_iter: int = 4  # at most this many steps (one solve each) after the slopes' 2 x params solves
     extra: dict = field(default_factory=dict)
 
@@ -166,7 +166,7 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         refine_min_points=_num(cfg, "refine_min_points", 8, int),
         refine_quantile=_num(cfg, "refine_quantile", 0.005),
         refine_pad=_num(cfg, "refine_pad", 0.25),
-        gauss_newton=_auto_bool("gauss_newton", cfg.get("gauss_newton", "auto")),
+        gauss_newton=_auto_bool("gauss_newton", cfg.get("gauss_newton", False)),
         gauss_newton_iter=_num(cfg, "gauss_newton_iter", 4, int),
         extra={"pinn": dict(cfg.get("pinn") or {})},
     )
