@@ -10,7 +10,8 @@ raises the misfit is halved once, then the iteration stops. The posterior is the
 iterate, covariance (J^T J)^-1 (noise sigma whitened), truncated to the bounds; the interval its 5-95 % quantiles.
 The bound is the twin study's: J from +-0.5 deg at the truth. With a map that is smooth in the angles at the bound's
 scale (calibration.roughness) the iterations converge and the widths are the bound's; where the map is not,
-they do not. One row per setting, trial, noise and angle in <out>/local_fit_map_<case>.csv (twins COLUMNS plus the
+they do not. Two variants per trial: `laplace` (covariance (J^T J)^-1) and `laplace+remainder` (plus the mean outer
+product of the map's own reading errors at the steps' solves: posterior.gauss_newton's remainder_cov). One row per setting, trial, noise and angle in <out>/local_fit_map_<case>.csv (twins COLUMNS plus the
 first stage's estimate and interval, iterations, solves, the misfit per value at the start and at the end).
 """
 from __future__ import annotations
@@ -26,8 +27,8 @@ import numpy as np
 from .pinn_demo import _compose
 from .posterior import gauss_newton, laplace_summary
 
-EXTRA = ("setting", "stage1_estimate", "stage1_q05", "stage1_q95", "stage1_covered", "iterations", "solves",
-         "chi2_per_value_start", "chi2_per_value_end", "converged", "cpu", "cores")
+EXTRA = ("setting", "variant", "stage1_estimate", "stage1_q05", "stage1_q95", "stage1_covered", "iterations", "solves",
+         "chi2_per_value_start", "chi2_per_value_end", "converged", "reading_error_rms_sd", "cpu", "cores")
 
 
 def main(argv: list | None = None) -> int:
@@ -105,19 +106,22 @@ def main(argv: list | None = None) -> int:
                 gn = gauss_newton(solve, obs / block.scale / noise,
                                   lambda r: block.extract(r) / block.scale / noise, est1, lo, hi, spec.fd_step_deg,
                                   max_iter=a.max_iter)
-                summ, _ = laplace_summary(gn["theta"], gn["cov"], spec.params, spec.bounds, spec.seed + trial)
                 wall = time.perf_counter() - t1
-                for i, r in enumerate(_trial_rows(st, spec, summ, trial, "map", noise, J_t, em.loo_rmse, wall)):
-                    p, tv = spec.params[i], truths[trial][i]
-                    q = s1[p]["interval_90"]
-                    r.update({"setting": setting or "default", "stage1_estimate": s1[p]["estimate"],
-                              "stage1_q05": q[0], "stage1_q95": q[1], "stage1_covered": int(q[0] <= tv <= q[1]),
-                              "iterations": gn["iterations"], "solves": gn["solves"],
-                              "chi2_per_value_start": gn["chi2_per_value_start"],
-                              "chi2_per_value_end": gn["chi2_per_value_end"], "converged": int(gn["converged"]),
-                              "cpu": cpu_name().replace(",", " "), "cores": os.cpu_count()})
-                    rows.append(r)
-                last = rows[-2:]
+                rem_sd = np.sqrt(np.diag(gn["remainder_cov"])) / gn["sd"]  # reading errors in Laplace sds
+                for variant, cov in (("laplace", gn["cov"]), ("laplace+remainder", gn["cov"] + gn["remainder_cov"])):
+                    summ, _ = laplace_summary(gn["theta"], cov, spec.params, spec.bounds, spec.seed + trial)
+                    for i, r in enumerate(_trial_rows(st, spec, summ, trial, "map", noise, J_t, em.loo_rmse, wall)):
+                        p, tv = spec.params[i], truths[trial][i]
+                        q = s1[p]["interval_90"]
+                        r.update({"setting": setting or "default", "variant": variant,
+                                  "stage1_estimate": s1[p]["estimate"], "stage1_q05": q[0], "stage1_q95": q[1],
+                                  "stage1_covered": int(q[0] <= tv <= q[1]), "iterations": gn["iterations"],
+                                  "solves": gn["solves"], "chi2_per_value_start": gn["chi2_per_value_start"],
+                                  "chi2_per_value_end": gn["chi2_per_value_end"], "converged": int(gn["converged"]),
+                                  "reading_error_rms_sd": float(rem_sd[i]), "cpu": cpu_name().replace(",", " "),
+                                  "cores": os.cpu_count()})
+                        rows.append(r)
+                last = rows[-4:-2]
                 print(f"  trial {trial} {noise:g} mm: " + ", ".join(
                     f"{r['param']} err {r['error']:+.3f} width/bound {r['width_over_crb']:.2f} covered {r['covered']}"
                     for r in last) + f"; {gn['iterations']} it, converged {gn['converged']}, {wall:.0f} s", flush=True)

@@ -201,16 +201,21 @@ def sobol_indices(f: Callable[[np.ndarray], np.ndarray], names: Sequence[str], l
 def gauss_newton(solve, obs_w, extract_w, theta0, lo, hi, step: float, max_iter: int = 4, tol: float = 0.1) -> dict:
     """Gauss-Newton on a forward map. solve(list of angle arrays) -> runs; extract_w(run) -> whitened values
     (values / scale / noise); obs_w: whitened observations. Returns the last iterate, its covariance (J^T J)^-1,
-    the iterations and solves made, the misfit per value at the start and the end, and whether it converged."""
+    the iterations and solves made, the misfit per value at the start and the end, whether it converged, and the
+    map's own reading errors: at every step's solve, the offset a linear model with J reads from the map's change
+    since the start, minus the step made (zero for a map that is linear at the steps' scale), and their mean outer
+    product `remainder_cov` (angles^2; a model error of the linearisation, from the run's own solves)."""
     theta = np.asarray(theta0, float)
     fd = fd_points(theta, np.full(theta.size, step), lo, hi)
     runs = solve([theta] + fd)
     f = extract_w(runs[0])
+    theta_start, f_start = theta.copy(), f
     J = jacobian_from_points([extract_w(r) for r in runs[1:]], fd)
     cov = np.linalg.inv(J.T @ J)
     sd = np.sqrt(np.diag(cov))
     chi2 = float(np.sum((obs_w - f) ** 2))
     start, solves, it, converged = chi2, len(runs), 0, False
+    reads: list = []
     while it < max_iter:
         d = cov @ (J.T @ (obs_w - f))
         if np.all(np.abs(d) < tol * sd):
@@ -220,6 +225,7 @@ def gauss_newton(solve, obs_w, extract_w, theta0, lo, hi, step: float, max_iter:
             cand = np.clip(theta + d, lo, hi)
             fc = extract_w(solve([cand])[0])
             solves += 1
+            reads.append(cov @ (J.T @ (fc - f_start - J @ (cand - theta_start))))
             chi2c = float(np.sum((obs_w - fc) ** 2))
             if chi2c <= chi2:
                 break
@@ -228,9 +234,11 @@ def gauss_newton(solve, obs_w, extract_w, theta0, lo, hi, step: float, max_iter:
         if chi2c > chi2:
             break  # no descent along the Gauss-Newton direction: the map is not what J says at this scale
         theta, f, chi2 = cand, fc, chi2c
+    R = np.array(reads).reshape(-1, theta.size)
+    remainder_cov = R.T @ R / len(R) if len(R) else np.zeros((theta.size, theta.size))
     return {"theta": theta, "cov": cov, "sd": sd, "iterations": it, "solves": solves,
             "chi2_per_value_start": start / obs_w.size, "chi2_per_value_end": chi2 / obs_w.size,
-            "converged": converged}
+            "converged": converged, "reading_errors": R.tolist(), "remainder_cov": remainder_cov}
 
 
 def laplace_summary(theta: np.ndarray, cov: np.ndarray, names, bounds: dict, seed: int, n: int = 20000,

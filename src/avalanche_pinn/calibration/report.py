@@ -410,8 +410,9 @@ def write_report(d: Path) -> Path:
                      "the truth (as the twin study's). Per setting, noise and angle:\n")
         rows = _read_csv(lf)
         out = []
-        for setting in dict.fromkeys(r["setting"] for r in rows):
-            g = [r for r in rows if r["setting"] == setting]
+        label = lambda r: r["setting"] + (f" / {r['variant']}" if r.get("variant") else "")  # noqa: E731
+        for setting in dict.fromkeys(label(r) for r in rows):
+            g = [r for r in rows if label(r) == setting]
             for s in twin_summary(g):
                 sub = [r for r in g if _f(r["noise_mm"]) == s["noise_mm"] and r["param"] == s["param"]]
                 tv = np.array([_f(r["truth"]) for r in sub])
@@ -422,6 +423,8 @@ def write_report(d: Path) -> Path:
                                                                        "coverage_ci_lo", "coverage_ci_hi")},
                             "stage1_coverage": covered1 / len(sub),
                             "converged_share": float(np.mean([_f(r["converged"]) for r in sub])),
+                            "reading_error_rms_sd_median": float(np.median([_f(r.get("reading_error_rms_sd"))
+                                                                            for r in sub])),
                             "solves_median": float(np.median([_f(r["solves"]) for r in sub]))})
         parts.append(_md_table(out, list(out[0].keys()), {"coverage": "{:.2f}", "stage1_coverage": "{:.2f}",
                                                           "within_bar": "{:.2f}", "converged_share": "{:.2f}",
