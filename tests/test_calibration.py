@@ -473,6 +473,7 @@ def test_a_deposit_map_ends_with_gauss_newton_on_the_solver(tmp_path):
     d = rep["parameters"]["delta_deg"]
     assert abs(d["estimate"] - 26.5) < 0.5 and d["interval_90"][0] < d["estimate"] < d["interval_90"][1]
     assert any("Gauss-Newton" in ln for ln in final_lines(rep, tmp_path / "out"))
+    assert set(g["reading_error_rms_sd"]) == {"delta_deg", "phi_deg"}
     rep0 = calibrate(compose(ov, config_name="calibrate"), tmp_path / "out0", log=lambda m: None)
     assert rep0["design"]["gauss_newton"] is None and rep0["estimate_is"] == "posterior median"
     with pytest.raises(ValueError, match="gauss_newton=true needs"):

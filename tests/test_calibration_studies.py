@@ -120,6 +120,7 @@ def test_gauss_newton_on_a_linear_map_is_least_squares_in_one_step_and_laplace_i
     assert np.allclose(gn["cov"], np.linalg.inv(A.T @ A))
     assert gn["solves"] == 5 + 1 and calls == [5, 1]  # the estimate and its 4 neighbours, then one step
     assert gn["chi2_per_value_end"] <= gn["chi2_per_value_start"]
+    assert np.allclose(gn["remainder_cov"], 0.0, atol=1e-18)  # a linear map is read without error
     summ, samples = post.laplace_summary(gn["theta"], gn["cov"], ["delta_deg", "phi_deg"],
                                          {"delta_deg": (24.0, 32.0), "phi_deg": (20.0, 32.0)}, seed=0)
     for i, p in enumerate(["delta_deg", "phi_deg"]):
@@ -139,4 +140,8 @@ def test_gauss_newton_stops_where_the_step_raises_the_misfit():
     gn = post.gauss_newton(lambda ts: [np.asarray(t, float) for t in ts], obs, f, np.array([27.0, 25.0]),
                            [24, 20], [32, 32], 0.5)
     assert not gn["converged"] and gn["iterations"] == 1
+    # both tries cross the jump at 27.05, which the 0.5 deg slope spreads over a degree: delta is misread, phi not
+    R = np.array(gn["reading_errors"])
+    assert R.shape == (2, 2) and np.all(np.abs(R[:, 1]) < 1e-12) and np.all(np.abs(R[:, 0]) > 0.1)
+    assert gn["remainder_cov"][0, 0] == pytest.approx(np.mean(R[:, 0] ** 2))
     assert gn["theta"] == pytest.approx([27.0, 25.0])  # the start kept

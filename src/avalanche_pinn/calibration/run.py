@@ -250,13 +250,16 @@ def calibrate(cfg: Any, out_dir: Path, log: Callable[[str], None] = print) -> di
         gn = post.gauss_newton(lambda th: solve_batch(case, ref, _theta_dicts(spec, th), spec.workers), obs_w,
                                lambda r: np.concatenate([b.extract(r) / b.scale / b.noise for b in blocks]), est1, lo,
                                hi, spec.fd_step_deg, spec.gauss_newton_iter)
-        summ, samples = post.laplace_summary(gn["theta"], gn["cov"], spec.params, spec.bounds, spec.seed,
-                                             max_fraction=spec.identifiable_max_fraction)
+        # the map's own reading errors at the steps (what the linear model misread) widen the Laplace covariance
+        summ, samples = post.laplace_summary(gn["theta"], gn["cov"] + gn["remainder_cov"], spec.params, spec.bounds,
+                                             spec.seed, max_fraction=spec.identifiable_max_fraction)
         pos["summary"], pos["samples"] = summ, samples
         n_runs += gn["solves"]
         gn_info = {k: gn[k] for k in ("iterations", "solves", "chi2_per_value_start", "chi2_per_value_end",
                                       "converged")}
         gn_info.update({"start": est1.tolist(), "end": gn["theta"].tolist(), "stage1": stage1,
+                        "reading_error_rms_sd": dict(zip(spec.params, (np.sqrt(np.diag(gn["remainder_cov"]))
+                                                                       / gn["sd"]).tolist())),
                         "wall_s": time.perf_counter() - t_gn})
     plo, phi_ = pos["lo"], pos["hi"]
     sens = {}
@@ -388,6 +391,10 @@ def final_lines(report: dict, out_dir: Path) -> list:
     if g:
         lines.append(f"  Gauss-Newton on the solver: {g['iterations']} step(s), {g['solves']} solves, misfit per value "
                      f"{g['chi2_per_value_start']:.4g} -> {g['chi2_per_value_end']:.4g}")
+        rough = {n: v for n, v in g["reading_error_rms_sd"].items() if v > 0.5}
+        if rough:  # the solver's map is not smooth at the posterior's scale: the interval carries the misreading
+            lines.append("  the solver's map is not linear at the posterior's scale (reading errors " + ", ".join(
+                f"{n} {v:.2g} sd" for n, v in rough.items()) + "): the interval includes them")
     if c.get("refine_runs"):
         lines.append(f"  design: {c['design_runs']} runs over the bounds, then {c['refine_runs']} around the first "
                      "posterior (second stage)")
