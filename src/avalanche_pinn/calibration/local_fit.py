@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .pinn_demo import _compose
+from .spec import compose_calibrate
 from .posterior import gauss_newton, laplace_summary
 
 EXTRA = ("setting", "variant", "stage1_estimate", "stage1_q05", "stage1_q95", "stage1_covered", "iterations", "solves",
@@ -66,7 +66,7 @@ def main(argv: list | None = None) -> int:
     columns = COLUMNS + EXTRA
     rows: list = []
     for setting in settings:
-        cfg = _compose(["experiment=calibration_twins", f"case={a.case}"] + setting.split()
+        cfg = compose_calibrate(["experiment=calibration_twins", f"case={a.case}"] + setting.split()
                        + a.override)
         spec = spec_from_config(cfg.calibrate)
         tw = dict(_plain(cfg.calibrate.twins))

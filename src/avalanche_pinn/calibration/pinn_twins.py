@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .pinn_demo import _compose
+from .spec import compose_calibrate
 
 COLUMNS = ("case", "trial", "engine", "param", "truth", "estimate", "q05", "q95", "width_90", "error", "covered",
            "crb_width_90", "identifiable", "misfit_rms_mm", "wall_s", "solver_runs", "pinn_runs", "members", "cpu",
@@ -32,6 +32,7 @@ def main(argv: list | None = None) -> int:
     from ..provenance import cpu_name
     from .forward import solve_batch
     from .observations import noisy, points_block
+    from .report import _write_csv
     from .run import calibrate
     from .spec import _plain, spec_from_config
     from .twins import draw_truths
@@ -54,7 +55,7 @@ def main(argv: list | None = None) -> int:
     if a.trials < 1 or a.noise_mm <= 0:
         print("pinn_twins: need --trials >= 1 and --noise-mm > 0", file=sys.stderr)
         return 2
-    twin = _compose(["experiment=calibration_twins", "case=c4"] + a.override)
+    twin = compose_calibrate(["experiment=calibration_twins", "case=c4"] + a.override)
     spec = spec_from_config(twin.calibrate)
     tw = dict(_plain(twin.calibrate.twins))
     if a.trials > int(tw["n_trials"]):
@@ -67,9 +68,8 @@ def main(argv: list | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="pinn_twins_"))
     rows: list = []
-    fmt = lambda v: f"{v:.6g}" if isinstance(v, float) else str(v)  # noqa: E731
     try:
-        base = _compose(["case=c4", f"reference.cache_dir={tmp / 'truths'}"] + a.override)
+        base = compose_calibrate(["case=c4", f"reference.cache_dir={tmp / 'truths'}"] + a.override)
         runs = solve_batch(base.case, base.reference, [dict(zip(spec.params, map(float, t))) for t in truths],
                            spec.workers)
         pts = np.array(base.case.observation_points_m, float)
@@ -84,7 +84,7 @@ def main(argv: list | None = None) -> int:
                 ov = ["case=c4", f"data.observations={obs}", f"calibrate.noise_mm={a.noise_mm}",
                       f"reference.cache_dir={tmp / f'cache{trial}_{engine}'}", f"calibrate.engine={engine}"]
                 ov += bounds + a.override + (a.pinn_override if engine == "pinn" else [])
-                cfg = _compose(ov)
+                cfg = compose_calibrate(ov)
                 load = os.getloadavg()[0]
                 t0 = time.perf_counter()
                 rep = calibrate(cfg, tmp / f"{engine}{trial}", log=lambda m: None)
@@ -106,8 +106,7 @@ def main(argv: list | None = None) -> int:
                 est = ", ".join(f"{p} {rep['parameters'][p]['estimate']:.2f}" for p in spec.params)
                 print(f"trial {trial} {engine}: {est} (truth {', '.join(f'{v:.2f}' for v in truth)}), "
                       f"{wall:.0f} s wall", flush=True)
-                write_text(out / "pinn_twins_c4.csv", "\n".join([",".join(COLUMNS)] + [
-                    ",".join(fmt(r[c]) for c in COLUMNS) for r in rows]) + "\n")
+                _write_csv(out / "pinn_twins_c4.csv", rows, COLUMNS)
         print(f"-> {out / 'pinn_twins_c4.csv'} ({len(rows)} rows)")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

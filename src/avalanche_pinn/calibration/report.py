@@ -381,14 +381,6 @@ def write_report(d: Path) -> Path:
                                 "design_runs_median": float(np.median([_f(r["local_design_runs"]) for r in g]))
                                 if n_first is None else n_first})
         parts.append(_md_table(out, list(out[0].keys()), {"coverage": "{:.2f}", "design_runs_median": "{:.0f}"}))
-    pv = d / "pinn_vs_fv.csv"
-    if pv.is_file():
-        parts.append("\n## Engines side by side: one C4 twin (P1-P10 at 1 mm, delta only, phi at the case's 24 deg)\n")
-        parts.append("`python -m avalanche_pinn.calibration.pinn_demo`: observations pinn_twin_c4_points.csv (the "
-                     "reference at delta_true, 1 mm noise); fv: the two-stage calibration; pinn: the lagrangian_data "
-                     "preset with delta trained, an ensemble of seeds (interval: Student-t prediction interval of "
-                     "one more member). Each engine's calibration.json: twin_c4_<engine>_calibration.json.\n")
-        parts.append(_md_table(_read_csv(pv), list(_read_csv(pv)[0].keys())))
     pt = d / "pinn_twins_c4.csv"
     if pt.is_file():
         parts.append("\n## Engines side by side on the twin study's trials (C4, P1-P10 at 1 mm, both angles)\n")

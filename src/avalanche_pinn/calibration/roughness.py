@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .pinn_demo import _compose
+from .spec import compose_calibrate
 
 COLUMNS = ("setting", "param", "offset_deg", "norm_change", "norm_linear", "norm_remainder", "apparent_delta_deg",
            "apparent_phi_deg", "apparent_error_sd", "crb_sd_delta_deg", "crb_sd_phi_deg", "cells_changed",
@@ -36,7 +36,7 @@ def scan(overrides: list, at: np.ndarray, offsets=OFFSETS, noise_m: float = 1e-3
     from .forward import solve_batch
     from .spec import spec_from_config
 
-    cfg = _compose(["case=c4"] + overrides)
+    cfg = compose_calibrate(["case=c4"] + overrides)
     spec = spec_from_config(cfg.calibrate)
     names = list(spec.params)
     lo, hi = spec.lo_hi()

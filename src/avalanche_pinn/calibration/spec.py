@@ -11,6 +11,17 @@ ENGINES = ("fv", "pinn")
 DESIGNS = ("sobol", "lhs")
 
 
+def compose_calibrate(overrides: list) -> Any:
+    """calibrate.py's config (conf/calibrate.yaml) with these overrides, for the calibration's study scripts."""
+    from pathlib import Path
+
+    from hydra import compose, initialize_config_dir
+
+    conf = Path(__file__).resolve().parents[3] / "conf"
+    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+        return compose(config_name="calibrate", overrides=overrides)
+
+
 def _plain(node: Any) -> Any:
     try:
         from omegaconf import DictConfig, ListConfig, OmegaConf
