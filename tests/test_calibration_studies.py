@@ -145,3 +145,14 @@ def test_gauss_newton_stops_where_the_step_raises_the_misfit():
     assert R.shape == (2, 2) and np.all(np.abs(R[:, 1]) < 1e-12) and np.all(np.abs(R[:, 0]) > 0.1)
     assert gn["remainder_cov"][0, 0] == pytest.approx(np.mean(R[:, 0] ** 2))
     assert gn["theta"] == pytest.approx([27.0, 25.0])  # the start kept
+
+
+def test_the_study_scripts_refuse_a_bad_config_in_one_line_before_any_file(tmp_path, capsys):
+    from avalanche_pinn.calibration import local_fit
+
+    assert local_fit.main(["--out", str(tmp_path / "lf"), "--case", "c9", "--trials", "1"]) == 2
+    assert roughness.main(["--out", str(tmp_path / "ro"), "--setting", "reference.cfl=abc"]) == 2
+    assert pinn_twins.main(["--out", str(tmp_path / "pt"), "--override", "reference.dx=-1"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 3 and "case/c9" in err[0] and "reference.cfl" in err[1] and "reference.dx" in err[2]
+    assert not any((tmp_path / d).exists() for d in ("lf", "ro", "pt"))

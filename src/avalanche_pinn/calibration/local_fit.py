@@ -60,14 +60,18 @@ def main(argv: list | None = None) -> int:
         print(f"local_fit: --noise-mm {a.noise_mm!r} must be positive numbers, comma-separated", file=sys.stderr)
         return 2
     settings = a.setting if a.setting is not None else ["", "reference.order=1"]
+    try:  # every setting's config checked before any solve or file
+        cfgs = [compose_calibrate(["experiment=calibration_twins", f"case={a.case}"] + s.split() + a.override,
+                                  check=True) for s in settings]
+    except ValueError as e:
+        print(f"local_fit: {e}", file=sys.stderr)
+        return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"local_fit_map_{a.case}.csv"
     columns = COLUMNS + EXTRA
     rows: list = []
-    for setting in settings:
-        cfg = compose_calibrate(["experiment=calibration_twins", f"case={a.case}"] + setting.split()
-                       + a.override)
+    for setting, cfg in zip(settings, cfgs):
         spec = spec_from_config(cfg.calibrate)
         tw = dict(_plain(cfg.calibrate.twins))
         if a.trials > int(tw["n_trials"]):

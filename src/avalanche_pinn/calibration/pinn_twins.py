@@ -55,7 +55,11 @@ def main(argv: list | None = None) -> int:
     if a.trials < 1 or a.noise_mm <= 0:
         print("pinn_twins: need --trials >= 1 and --noise-mm > 0", file=sys.stderr)
         return 2
-    twin = compose_calibrate(["experiment=calibration_twins", "case=c4"] + a.override)
+    try:
+        twin = compose_calibrate(["experiment=calibration_twins", "case=c4"] + a.override, check=True)
+    except ValueError as e:
+        print(f"pinn_twins: {e}", file=sys.stderr)
+        return 2
     spec = spec_from_config(twin.calibrate)
     tw = dict(_plain(twin.calibrate.twins))
     if a.trials > int(tw["n_trials"]):

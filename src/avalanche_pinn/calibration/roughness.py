@@ -70,8 +70,8 @@ def scan(overrides: list, at: np.ndarray, offsets=OFFSETS, noise_m: float = 1e-3
 
 
 def main(argv: list | None = None) -> int:
-    from ..io import write_text
     from ..provenance import cpu_name
+    from .report import _write_csv
 
     ap = argparse.ArgumentParser(prog="python -m avalanche_pinn.calibration.roughness", description=__doc__)
     ap.add_argument("--out", default="results/calibration")
@@ -91,19 +91,25 @@ def main(argv: list | None = None) -> int:
         return 2
     settings = a.setting if a.setting is not None else ["", "reference.cfl=0.2", "reference.cfl=0.1",
                                                          "reference.order=1"]
+    overrides = [["calibrate.params=[delta_deg,phi_deg]", "reference.cache=false"] + s.split() + a.override
+                 for s in settings]
+    try:  # every setting's config checked before any solve or file
+        for ov in overrides:
+            compose_calibrate(["case=c4"] + ov, check=True)
+    except ValueError as e:
+        print(f"roughness: {e}", file=sys.stderr)
+        return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / "solver_roughness_c4.csv"
     rows = []
-    for s in settings:
-        ov = ["calibrate.params=[delta_deg,phi_deg]", "reference.cache=false"] + s.split() + a.override
+    for s, ov in zip(settings, overrides):
         for r in scan(ov, at, workers=a.workers):
             rows.append({"setting": s or "default", **r, "cpu": cpu_name().replace(",", " "), "cores": os.cpu_count()})
             print(f"{s or 'default':20s} {r['param']:9s} {r['offset_deg']:+.2f}: change {r['norm_change']:6.2f} "
                   f"linear {r['norm_linear']:6.2f} remainder {r['norm_remainder']:6.2f} "
                   f"apparent error {r['apparent_error_sd']:+6.2f} sd", flush=True)
-        fmt = lambda v: f"{v:.6g}" if isinstance(v, float) else str(v)  # noqa: E731
-        write_text(path, "\n".join([",".join(COLUMNS)] + [",".join(fmt(r[c]) for c in COLUMNS) for r in rows]) + "\n")
+        _write_csv(path, rows, COLUMNS)
     print(f"-> {path} ({len(rows)} rows)")
     return 0
 

@@ -11,15 +11,25 @@ ENGINES = ("fv", "pinn")
 DESIGNS = ("sobol", "lhs")
 
 
-def compose_calibrate(overrides: list) -> Any:
-    """calibrate.py's config (conf/calibrate.yaml) with these overrides, for the calibration's study scripts."""
+def compose_calibrate(overrides: list, check: bool = False) -> Any:
+    """calibrate.py's config (conf/calibrate.yaml) with these overrides, for the calibration's study scripts; an
+    override Hydra cannot compose is a ValueError of one line. check: also everything calibrate.py checks before a
+    solve (run.prepare: the calibrate, case and reference values)."""
     from pathlib import Path
 
     from hydra import compose, initialize_config_dir
 
     conf = Path(__file__).resolve().parents[3] / "conf"
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        return compose(config_name="calibrate", overrides=overrides)
+    try:
+        with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
+            cfg = compose(config_name="calibrate", overrides=overrides)
+    except Exception as e:  # hydra's override, missing-config and composition errors
+        raise ValueError(f"overrides {overrides}: {str(e).splitlines()[0]}") from None
+    if check:
+        from .run import prepare
+
+        prepare(cfg)
+    return cfg
 
 
 def _plain(node: Any) -> Any:
@@ -92,9 +102,6 @@ def _auto_bool(key: str, v: Any) -> Any:
         return {"auto": "auto", "true": True, "false": False}[t]
     raise ValueError(f"calibrate.{key}={v!r}; expected true, false or auto")
 
-
-def _refine(v: Any) -> Any:
-    return _auto_bool("refine", v)
 
 
 def uses_gauss_newton(spec: "CalibrationSpec", blocks=()) -> bool:
@@ -171,7 +178,7 @@ def spec_from_config(node: Any, params: Any = None) -> CalibrationSpec:
         emulator_param_scale=bool(cfg.get("emulator_param_scale", True)),
         sensitivity_n=_num(cfg, "sensitivity_n", 256, int),
         identifiable_max_fraction=_num(cfg, "identifiable_max_fraction", 0.6),
-        refine=_refine(cfg.get("refine", "auto")),
+        refine=_auto_bool("refine", cfg.get("refine", "auto")),
         map_design=_num(cfg, "map_design", 64, int),
         refine_points=_num(cfg, "refine_points", 3, int),
         refine_min_points=_num(cfg, "refine_min_points", 8, int),
