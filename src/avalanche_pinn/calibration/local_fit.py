@@ -66,6 +66,10 @@ def main(argv: list | None = None) -> int:
     except ValueError as e:
         print(f"local_fit: {e}", file=sys.stderr)
         return 2
+    n_trials = min(int(c.calibrate.twins.n_trials) for c in cfgs)
+    if a.trials > n_trials:
+        print(f"local_fit: --trials {a.trials} exceeds the twin study's {n_trials}", file=sys.stderr)
+        return 2
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"local_fit_map_{a.case}.csv"
@@ -74,9 +78,6 @@ def main(argv: list | None = None) -> int:
     for setting, cfg in zip(settings, cfgs):
         spec = spec_from_config(cfg.calibrate)
         tw = dict(_plain(cfg.calibrate.twins))
-        if a.trials > int(tw["n_trials"]):
-            print(f"local_fit: --trials {a.trials} exceeds the twin study's {tw['n_trials']}", file=sys.stderr)
-            return 2
         lo, hi = spec.lo_hi()
         truths = draw_truths(spec, tw)[:a.trials]
         kind_index = [str(k) for k in tw["data"]].index("map")
@@ -96,9 +97,10 @@ def main(argv: list | None = None) -> int:
         print(f"{setting or 'default'}: {len(runs)} solves in {time.perf_counter() - t0:.0f} s; emulator "
               f"{em.k} components, LOO {em.loo_rmse:.3f} mm", flush=True)
         st = {"case": a.case, "truths": truths}
+        m2 = 2 * len(spec.params)  # the +-step solves of one truth
         for trial in range(nt):
-            J_t = post.jacobian_from_points([block.extract(r) / block.scale for r in f_runs[4 * trial:4 * trial + 4]],
-                                            fd_t[trial])
+            J_t = post.jacobian_from_points([block.extract(r) / block.scale
+                                             for r in f_runs[m2 * trial:m2 * (trial + 1)]], fd_t[trial])
             for noise in noises:
                 rng = np.random.default_rng([spec.seed, trial, kind_index, int(round(noise * 1000))])
                 obs = noisy(block.extract(t_runs[trial]), block.scale, noise, rng)

@@ -407,8 +407,7 @@ def write_report(d: Path) -> Path:
             g = [r for r in rows if label(r) == setting]
             for s in twin_summary(g):
                 sub = [r for r in g if _f(r["noise_mm"]) == s["noise_mm"] and r["param"] == s["param"]]
-                tv = np.array([_f(r["truth"]) for r in sub])
-                covered1 = int(sum(_f(r["stage1_q05"]) <= t <= _f(r["stage1_q95"]) for r, t in zip(sub, tv)))
+                covered1 = sum(int(_f(r["stage1_covered"])) for r in sub)
                 out.append({"setting": setting, **{k: s[k] for k in ("noise_mm", "param", "trials",
                                                                        "abs_error_median", "within_bar",
                                                                        "width_over_crb_median", "coverage",
